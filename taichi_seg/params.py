@@ -1,0 +1,557 @@
+"""Model parameters: frozen dataclasses in SI units, loaded from TOML and validated.
+
+Every physical number of the model (MODEL.md sections 8 and 12) is a field here, with its unit in
+the docstring. Derived quantities (mass, moment of inertia, collision time, damping from the
+restitution, the default time step) are properties, so they can never disagree with the inputs.
+
+``load_params(name_or_path, overrides)`` reads a shipped config (``"c1"``, ``"c2"``) or a TOML file
+and applies dotted overrides (``{"drive.amplitude": 0.02}``). Unknown keys, wrong types and
+unphysical values raise :class:`ConfigError` naming the key and the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field, fields, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised only on Python 3.10
+    import tomli as tomllib
+
+from .errors import ConfigError
+
+#: Gravitational acceleration [m s^-2] (MODEL.md section 8 uses 981 cm s^-2).
+GRAVITY = 9.81
+
+SMOOTH = 0  #: species index of the smooth (light, "l") spheres
+ROUGH = 1  #: species index of the rough (dark, "d") spheres
+ABSENT = -1  #: species value of an empty slot (a replica with fewer spheres)
+SPECIES_NAMES = ("smooth", "rough")
+
+
+def _check(cond: bool, key: str, msg: str) -> None:
+    if not cond:
+        raise ConfigError(f"{key}: {msg}")
+
+
+def _positive(value: float, key: str) -> None:
+    _check(value > 0 and math.isfinite(value), key, f"must be a positive finite number (got {value!r})")
+
+
+def _non_negative(value: float, key: str) -> None:
+    _check(value >= 0 and math.isfinite(value), key, f"must be a non-negative finite number (got {value!r})")
+
+
+@dataclass(frozen=True)
+class SpheresParams:
+    """Steel spheres (MODEL.md section 8)."""
+
+    diameter: float = 4.05e-3  #: sphere diameter d [m]
+    density: float = 7850.0  #: material density [kg m^-3]
+
+    def __post_init__(self) -> None:
+        _positive(self.diameter, "spheres.diameter")
+        _positive(self.density, "spheres.density")
+
+    @property
+    def radius(self) -> float:
+        """R = d/2 [m]."""
+        return 0.5 * self.diameter
+
+    @property
+    def mass(self) -> float:
+        """m = rho pi d^3 / 6 [kg]."""
+        return self.density * math.pi * self.diameter**3 / 6.0
+
+    @property
+    def inertia(self) -> float:
+        """I = (2/5) m R^2 for a solid sphere [kg m^2] (MODEL.md section 2)."""
+        return 0.4 * self.mass * self.radius**2
+
+
+@dataclass(frozen=True)
+class SpeciesParams:
+    """Friction coefficients of one species against the substrate (MODEL.md section 8)."""
+
+    mu_s: float  #: static friction coefficient (cap while rolling) [-]
+    mu_k: float  #: kinetic (sliding) friction coefficient [-]
+    mu_r: float  #: rolling friction coefficient, as measured (see substrate.rolling_friction) [-]
+
+    def _validate(self, name: str) -> None:
+        for key in ("mu_s", "mu_k", "mu_r"):
+            _non_negative(getattr(self, key), f"species.{name}.{key}")
+
+
+@dataclass(frozen=True)
+class ContactParams:
+    """Sphere-sphere and sphere-wall collisions (MODEL.md sections 4 and 5)."""
+
+    stiffness: float = 6613.0  #: normal spring k [N m^-1]; default 1e4 m g / d
+    restitution: float = 0.90  #: normal restitution e of a pair collision [-] (gamma_N from it)
+    sphere_friction: Any = "mean"  #: nu_k: "mean" of the two species' mu_k, or a number [-]
+    wall_stiffness_factor: float = 2.0  #: k_w / k [-]; 2 gives walls the pairs' t_c and e
+    wall_restitution: Any = "same"  #: "same" (gamma_N,w = gamma_N) or a restitution in (0, 1]
+    wall_friction: Any = "species"  #: nu_w: "species" (the sphere's mu_k) or a number [-]
+
+    def __post_init__(self) -> None:
+        _positive(self.stiffness, "contact.stiffness")
+        _check(0 < self.restitution <= 1, "contact.restitution", f"must be in (0, 1] (got {self.restitution!r})")
+        if isinstance(self.sphere_friction, str):
+            _check(self.sphere_friction == "mean", "contact.sphere_friction",
+                   f'must be "mean" or a number (got {self.sphere_friction!r})')
+        else:
+            _non_negative(self.sphere_friction, "contact.sphere_friction")
+        _positive(self.wall_stiffness_factor, "contact.wall_stiffness_factor")
+        if isinstance(self.wall_restitution, str):
+            _check(self.wall_restitution == "same", "contact.wall_restitution",
+                   f'must be "same" or a number in (0, 1] (got {self.wall_restitution!r})')
+        else:
+            _check(0 < self.wall_restitution <= 1, "contact.wall_restitution",
+                   f"must be in (0, 1] (got {self.wall_restitution!r})")
+        if isinstance(self.wall_friction, str):
+            _check(self.wall_friction == "species", "contact.wall_friction",
+                   f'must be "species" or a number (got {self.wall_friction!r})')
+        else:
+            _non_negative(self.wall_friction, "contact.wall_friction")
+
+
+@dataclass(frozen=True)
+class SubstrateParams:
+    """Sphere-substrate contact (MODEL.md section 3)."""
+
+    #: "deceleration": a rolling sphere decelerates at mu_r g (default, MODEL.md 3.3);
+    #: "force": a force mu_r N at the centre, deceleration (5/7) mu_r g (LAMMPS "rolling sds").
+    rolling_friction: str = "deceleration"
+    #: False is the "always rolling" ablation: the no-slip impulse is never capped (EPL, DES).
+    sliding: bool = True
+    #: Open choice 5 of MODEL.md section 12: apply rolling friction while sliding too (default no).
+    rolling_friction_while_sliding: bool = False
+
+    def __post_init__(self) -> None:
+        _check(self.rolling_friction in ("deceleration", "force"), "substrate.rolling_friction",
+               f'must be "deceleration" or "force" (got {self.rolling_friction!r})')
+
+    @property
+    def rolling_force_factor(self) -> float:
+        """F_r / (mu_r N): 7/5 in the deceleration convention, 1 in the force convention."""
+        return 1.4 if self.rolling_friction == "deceleration" else 1.0
+
+
+@dataclass(frozen=True)
+class DriveParams:
+    """Horizontal shaking of the plate, x_s(t) = A sin(omega t) (MODEL.md section 1)."""
+
+    amplitude: float = 0.018  #: A [m]
+    frequency: float = 1.339  #: f [Hz]
+
+    def __post_init__(self) -> None:
+        _non_negative(self.amplitude, "drive.amplitude")
+        _non_negative(self.frequency, "drive.frequency")
+
+    @property
+    def omega(self) -> float:
+        """Angular frequency 2 pi f [rad s^-1]."""
+        return 2.0 * math.pi * self.frequency
+
+    @property
+    def gamma(self) -> float:
+        """Dimensionless peak plate acceleration Gamma = A omega^2 / g [-]."""
+        return self.amplitude * self.omega**2 / GRAVITY
+
+
+@dataclass(frozen=True)
+class BoxParams:
+    """The container, in the plate frame: 0 <= x <= length, 0 <= y <= width (MODEL.md section 8)."""
+
+    length: float = 0.2873  #: L along the shaking [m]
+    width: float = 0.1123  #: W transverse [m]
+    transverse: str = "walls"  #: "walls" (rigid, inelastic) or "periodic" in y
+
+    def __post_init__(self) -> None:
+        _positive(self.length, "box.length")
+        _positive(self.width, "box.width")
+        _check(self.transverse in ("walls", "periodic"), "box.transverse",
+               f'must be "walls" or "periodic" (got {self.transverse!r})')
+
+
+@dataclass(frozen=True)
+class HillParams:
+    """The C2 bent plate (MODEL.md section 6); height 0 is the flat C1 plate."""
+
+    height: float = 0.0  #: h, crest height above the left wall [m]
+    crest: float = 0.5  #: crest position x_c as a fraction of the box length [-]
+    right_slope_factor: float = 5.0  #: s_R / tan(theta_L): how much steeper the right side is [-]
+    absorbing_right_wall: bool = False  #: remove spheres that reach x > L - d (MODEL.md section 6)
+
+    def __post_init__(self) -> None:
+        _non_negative(self.height, "hill.height")
+        _check(0 < self.crest < 1, "hill.crest", f"must be in (0, 1) (got {self.crest!r})")
+        _non_negative(self.right_slope_factor, "hill.right_slope_factor")
+
+
+@dataclass(frozen=True)
+class NumericsParams:
+    """Time stepping and neighbour search (MODEL.md section 7)."""
+
+    dt: Any = "auto"  #: time step [s], or "auto" = collision time / 50
+    precision: str = "f64"  #: "f64" (default, MODEL.md section 1) or "f32"
+    cell_capacity: int = 8  #: spheres one neighbour cell can hold; overflow is an error
+    neighbour_capacity: int = 16  #: Verlet-list slots per sphere; overflow is an error
+    skin: float = 0.3  #: Verlet skin as a fraction of d; list cut-off is (1 + skin) d
+    max_overlap: float = 0.1  #: stability guard: largest allowed overlap as a fraction of d
+
+    def __post_init__(self) -> None:
+        if isinstance(self.dt, str):
+            _check(self.dt == "auto", "numerics.dt", f'must be "auto" or seconds (got {self.dt!r})')
+        else:
+            _positive(self.dt, "numerics.dt")
+        _check(self.precision in ("f64", "f32"), "numerics.precision",
+               f'must be "f64" or "f32" (got {self.precision!r})')
+        _check(isinstance(self.cell_capacity, int) and self.cell_capacity >= 2, "numerics.cell_capacity",
+               f"must be an integer >= 2 (got {self.cell_capacity!r})")
+        _check(isinstance(self.neighbour_capacity, int) and self.neighbour_capacity >= 4,
+               "numerics.neighbour_capacity", f"must be an integer >= 4 (got {self.neighbour_capacity!r})")
+        _check(0.05 <= self.skin <= 1.0, "numerics.skin", f"must be in [0.05, 1] (got {self.skin!r})")
+        _check(0 < self.max_overlap < 0.5, "numerics.max_overlap",
+               f"must be in (0, 0.5) (got {self.max_overlap!r})")
+
+
+def _restitution_damping(e: float, omega0: float) -> float:
+    """gamma such that a damped oscillator of natural frequency omega0 has restitution e [s^-1].
+
+    MODEL.md section 4.1: gamma = 2 ln(1/e) omega0 / sqrt(pi^2 + ln^2 e).
+    """
+    ln_e = math.log(e)
+    return -2.0 * ln_e * omega0 / math.sqrt(math.pi**2 + ln_e**2)
+
+
+@dataclass(frozen=True)
+class Params:
+    """All model parameters of one simulation, SI units. Build with :func:`load_params`."""
+
+    spheres: SpheresParams = field(default_factory=SpheresParams)
+    smooth: SpeciesParams = field(default_factory=lambda: SpeciesParams(0.33, 0.10, 1.9e-3))
+    rough: SpeciesParams = field(default_factory=lambda: SpeciesParams(0.41, 0.12, 4.2e-3))
+    contact: ContactParams = field(default_factory=ContactParams)
+    substrate: SubstrateParams = field(default_factory=SubstrateParams)
+    drive: DriveParams = field(default_factory=DriveParams)
+    box: BoxParams = field(default_factory=BoxParams)
+    hill: HillParams = field(default_factory=HillParams)
+    numerics: NumericsParams = field(default_factory=NumericsParams)
+    source: str = "<defaults>"  #: where the parameters came from (for messages and provenance)
+
+    def __post_init__(self) -> None:
+        self.smooth._validate("smooth")
+        self.rough._validate("rough")
+        d = self.spheres.diameter
+        _check(self.box.length > 3 * d and self.box.width > 3 * d, "box",
+               f"must be at least 3 sphere diameters in each direction (d = {d} m)")
+
+    # ---- derived quantities -------------------------------------------------------------------
+    @property
+    def species(self) -> tuple[SpeciesParams, SpeciesParams]:
+        """(smooth, rough), indexed by species number."""
+        return (self.smooth, self.rough)
+
+    @property
+    def reduced_mass(self) -> float:
+        """m_bar = m/2 of a pair of equal spheres [kg]."""
+        return 0.5 * self.spheres.mass
+
+    @property
+    def omega0(self) -> float:
+        """Undamped contact frequency sqrt(k / m_bar) [rad s^-1]."""
+        return math.sqrt(self.contact.stiffness / self.reduced_mass)
+
+    @property
+    def gamma_n(self) -> float:
+        """Normal damping rate gamma_N of a pair from the restitution [s^-1] (MODEL.md 4.1)."""
+        return _restitution_damping(self.contact.restitution, self.omega0)
+
+    @property
+    def wall_stiffness(self) -> float:
+        """k_w [N m^-1]."""
+        return self.contact.wall_stiffness_factor * self.contact.stiffness
+
+    @property
+    def wall_omega0(self) -> float:
+        """sqrt(k_w / m) [rad s^-1]: the wall contact's natural frequency (m_bar,w = m)."""
+        return math.sqrt(self.wall_stiffness / self.spheres.mass)
+
+    @property
+    def gamma_n_wall(self) -> float:
+        """Wall damping rate gamma_N,w [s^-1]: gamma_N ("same") or from wall_restitution."""
+        if self.contact.wall_restitution == "same":
+            return self.gamma_n
+        return _restitution_damping(float(self.contact.wall_restitution), self.wall_omega0)
+
+    @property
+    def collision_time(self) -> float:
+        """Duration t_c = pi / omega_d of a pair contact [s] (MODEL.md 4.1)."""
+        g = self.gamma_n
+        return math.pi / math.sqrt(self.omega0**2 - 0.25 * g * g)
+
+    @property
+    def dt(self) -> float:
+        """Time step [s]: numerics.dt, or collision_time / 50 when "auto" (MODEL.md section 7)."""
+        if self.numerics.dt == "auto":
+            return self.collision_time / 50.0
+        return float(self.numerics.dt)
+
+    @property
+    def crest_x(self) -> float:
+        """x_c, the crest position [m]."""
+        return self.hill.crest * self.box.length
+
+    @property
+    def left_slope(self) -> float:
+        """tan(theta_L) = h / x_c [-] (0 on a flat plate)."""
+        return self.hill.height / self.crest_x
+
+    @property
+    def right_slope(self) -> float:
+        """s_R = right_slope_factor * tan(theta_L) [-]: the descent to the right of the crest."""
+        return self.hill.right_slope_factor * self.left_slope
+
+    # ---- conversion ---------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain dict with the TOML layout (for manifests and round trips)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            if f.name == "source":
+                continue
+            value = getattr(self, f.name)
+            if f.name in ("smooth", "rough"):
+                out.setdefault("species", {})[f.name] = dataclasses.asdict(value)
+            else:
+                out[f.name] = dataclasses.asdict(value)
+        return out
+
+    def with_overrides(self, overrides: Mapping[str, Any], source: str | None = None) -> "Params":
+        """A copy with dotted-key overrides applied (``{"species.rough.mu_r": 5e-3}``)."""
+        tree = self.to_dict()
+        for key, value in overrides.items():
+            _set_dotted(tree, key, value, source or self.source)
+        return params_from_dict(tree, source or self.source)
+
+
+# ---- TOML loading ---------------------------------------------------------------------------------
+_SECTIONS = {
+    "spheres": SpheresParams,
+    "contact": ContactParams,
+    "substrate": SubstrateParams,
+    "drive": DriveParams,
+    "box": BoxParams,
+    "hill": HillParams,
+    "numerics": NumericsParams,
+}
+
+
+def _set_dotted(tree: dict, key: str, value: Any, source: str) -> None:
+    parts = key.split(".")
+    node = tree
+    for p in parts[:-1]:
+        if p not in node or not isinstance(node[p], dict):
+            raise ConfigError(f"{source}: unknown parameter '{key}'")
+        node = node[p]
+    if parts[-1] not in node:
+        raise ConfigError(f"{source}: unknown parameter '{key}'")
+    node[parts[-1]] = value
+
+
+def _coerce(cls: type, name: str, raw: Mapping[str, Any], source: str):
+    """Build dataclass ``cls`` from ``raw``, type-checking each key against the field's default."""
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"{source}: [{name}] must be a table")
+    known = {f.name: f for f in fields(cls)}
+    kwargs = {}
+    for key, value in raw.items():
+        full = f"{name}.{key}"
+        if key not in known:
+            raise ConfigError(f"{source}: unknown key '{full}' (known: {', '.join(sorted(known))})")
+        f = known[key]
+        default = f.default if f.default is not dataclasses.MISSING else None
+        kwargs[key] = _check_type(full, value, default, source)
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+    except TypeError as exc:
+        raise ConfigError(f"{source}: [{name}] {exc}") from None
+
+
+def _check_type(key: str, value: Any, default: Any, source: str) -> Any:
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{source}: {key} must be true or false (got {value!r})")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{source}: {key} must be an integer (got {value!r})")
+        return value
+    if isinstance(default, float) or default is None:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{source}: {key} must be a number (got {value!r})")
+        return float(value)
+    if isinstance(default, str):
+        # string-or-number fields ("auto" | seconds, "mean" | number, ...) and pure string fields
+        if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+            raise ConfigError(f"{source}: {key} must be a string or a number (got {value!r})")
+        return float(value) if isinstance(value, int) else value
+    return value
+
+
+def params_from_dict(tree: Mapping[str, Any], source: str = "<dict>") -> Params:
+    """Build validated :class:`Params` from a nested dict with the TOML layout."""
+    kwargs: dict[str, Any] = {}
+    for name, raw in tree.items():
+        if name == "species":
+            if not isinstance(raw, Mapping):
+                raise ConfigError(f"{source}: [species] must be a table")
+            for sp, sraw in raw.items():
+                if sp not in SPECIES_NAMES:
+                    raise ConfigError(f"{source}: unknown species '{sp}' (known: smooth, rough)")
+                base = dataclasses.asdict(getattr(Params(), sp))
+                unknown = set(sraw) - set(base)
+                if unknown:
+                    raise ConfigError(f"{source}: unknown key 'species.{sp}.{sorted(unknown)[0]}' "
+                                      f"(known: mu_s, mu_k, mu_r)")
+                merged = {**base, **{k: _check_type(f"species.{sp}.{k}", v, 0.0, source) for k, v in sraw.items()}}
+                kwargs[sp] = SpeciesParams(**merged)
+        elif name in _SECTIONS:
+            kwargs[name] = _coerce(_SECTIONS[name], name, raw, source)
+        else:
+            raise ConfigError(f"{source}: unknown section [{name}] (known: species, {', '.join(_SECTIONS)})")
+    try:
+        return Params(**kwargs, source=source)
+    except ConfigError as exc:
+        msg = str(exc)
+        raise ConfigError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+
+
+def config_path(name: str) -> Path:
+    """Path of a shipped config (``"c1"`` -> ``taichi_seg/configs/c1.toml``)."""
+    return Path(str(resources.files("taichi_seg") / "configs" / f"{name}.toml"))
+
+
+def shipped_configs() -> list[str]:
+    """Names of the configs shipped with the package."""
+    folder = resources.files("taichi_seg") / "configs"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file, turning I/O and syntax errors into :class:`ConfigError`."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
+
+
+def load_params(name_or_path: str | Path = "c1", overrides: Mapping[str, Any] | None = None) -> Params:
+    """Load parameters from a shipped config name or a TOML path, then apply dotted overrides.
+
+    Args:
+        name_or_path: ``"c1"``, ``"c2"`` (shipped configs) or a path to a TOML file.
+        overrides: ``{"drive.amplitude": 0.02, "species.rough.mu_r": 5e-3}``; values in SI units.
+
+    Returns:
+        A frozen, validated :class:`Params`.
+    """
+    text = str(name_or_path)
+    if isinstance(name_or_path, Path) or text.endswith(".toml") or "/" in text:
+        path = Path(text)
+    else:
+        if text not in shipped_configs():
+            raise ConfigError(f"unknown config '{text}' (shipped: {', '.join(shipped_configs())}; "
+                              f"or give a path to a .toml file)")
+        path = config_path(text)
+    params = params_from_dict(read_toml(path), source=str(path))
+    if overrides:
+        params = params.with_overrides(overrides, source=str(path))
+    return params
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse ``"key=value"`` from the command line; the value is read as a TOML literal.
+
+    ``drive.amplitude=0.02`` gives a float, ``substrate.sliding=false`` a bool, and a bare word
+    such as ``substrate.rolling_friction=force`` a string.
+    """
+    if "=" not in text:
+        raise ConfigError(f"override '{text}' must look like key=value")
+    key, raw = (s.strip() for s in text.split("=", 1))
+    if not key:
+        raise ConfigError(f"override '{text}' has no key")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+#: Fields that may differ between the replicas of one Simulation (per-replica parameters).
+PER_REPLICA_KEYS = (
+    "drive.amplitude",
+    "drive.frequency",
+    "species.smooth.mu_s", "species.smooth.mu_k", "species.smooth.mu_r",
+    "species.rough.mu_s", "species.rough.mu_k", "species.rough.mu_r",
+    "contact.restitution",
+    "contact.sphere_friction",
+    "contact.wall_restitution",
+    "contact.wall_friction",
+    "hill.height",
+    "hill.right_slope_factor",
+)
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for k, v in tree.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def flat_dict(params: Params) -> dict[str, Any]:
+    """``{"drive.amplitude": 0.018, ...}``: every parameter under its dotted key."""
+    return _flatten(params.to_dict())
+
+
+def check_replica_compatible(base: Params, other: Params) -> None:
+    """Raise ConfigError unless ``other`` differs from ``base`` only in :data:`PER_REPLICA_KEYS`.
+
+    Modes must agree too: a replica cannot switch "mean" sphere friction to a number alone.
+    """
+    a, b = flat_dict(base), flat_dict(other)
+    for key in a:
+        if a[key] == b[key]:
+            continue
+        if key not in PER_REPLICA_KEYS:
+            raise ConfigError(f"{other.source}: '{key}' cannot differ between replicas of one simulation "
+                              f"(per-replica keys: {', '.join(PER_REPLICA_KEYS)})")
+        if isinstance(a[key], str) != isinstance(b[key], str):
+            raise ConfigError(f"{other.source}: '{key}' must use the same mode in every replica "
+                              f"({a[key]!r} vs {b[key]!r})")
+
+
+__all__ = [
+    "GRAVITY", "SMOOTH", "ROUGH", "ABSENT", "SPECIES_NAMES", "Params", "SpheresParams", "SpeciesParams",
+    "ContactParams", "SubstrateParams", "DriveParams", "BoxParams", "HillParams", "NumericsParams",
+    "load_params", "params_from_dict", "parse_override", "shipped_configs", "config_path",
+    "PER_REPLICA_KEYS", "flat_dict", "check_replica_compatible", "replace",
+]

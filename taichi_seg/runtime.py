@@ -1,0 +1,120 @@
+"""The one place that initialises Taichi.
+
+``ensure(arch, precision, threads)`` calls ``ti.init`` the first time and again only when the
+requested arch, precision or thread count differ from the current ones. A re-initialisation frees
+every Taichi field, so objects built before it (a :class:`~taichi_seg.Simulation`) check
+:func:`generation` and refuse to run afterwards instead of crashing.
+
+Nothing here runs at import time. ``import taichi`` itself happens lazily inside :func:`ensure`,
+so the analysis and rendering code that never needs kernels does not pay for it.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+from .errors import TaichiSegError
+
+ARCHES = ("cpu", "cuda", "auto")
+
+
+@dataclass(frozen=True)
+class RuntimeConfig:
+    arch: str  #: "cpu" or "cuda" (what Taichi actually runs on)
+    precision: str  #: "f64" or "f32"
+    threads: int | None  #: CPU worker threads (None: Taichi's default)
+
+
+_current: RuntimeConfig | None = None
+_generation = 0
+
+
+def _taichi():
+    os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import taichi as ti
+    return ti
+
+
+def cuda_available() -> bool:
+    """Whether Taichi can start on CUDA here (imports taichi; does not initialise it)."""
+    if not _has_nvidia_device():
+        return False
+    _taichi()
+    from taichi._lib import core as _ti_core
+
+    return bool(_ti_core.with_cuda())
+
+
+def _has_nvidia_device() -> bool:
+    return os.path.exists("/dev/nvidiactl") or os.path.exists("/proc/driver/nvidia/version")
+
+
+def resolve_arch(arch: str) -> str:
+    """Map "auto" to "cuda" where a GPU is usable, else "cpu"; validate the name."""
+    if arch not in ARCHES:
+        raise TaichiSegError(f"unknown arch '{arch}' (choose from {', '.join(ARCHES)})")
+    if arch == "auto":
+        return "cuda" if cuda_available() else "cpu"
+    return arch
+
+
+def ensure(arch: str = "cpu", precision: str = "f64", threads: int | None = None) -> RuntimeConfig:
+    """Initialise Taichi for ``arch`` and ``precision`` unless it already is.
+
+    Args:
+        arch: "cpu", "cuda" or "auto".
+        precision: "f64" or "f32" (Taichi's default float type).
+        threads: CPU threads (None keeps Taichi's default, all cores).
+
+    Returns:
+        The configuration in force.
+
+    Raises:
+        TaichiSegError: CUDA was asked for but Taichi could not start on it.
+    """
+    global _current, _generation
+    arch = resolve_arch(arch)
+    want = RuntimeConfig(arch, precision, threads)
+    if _current == want:
+        return _current
+    ti = _taichi()
+    if _current is not None:
+        ti.reset()
+    kwargs = dict(
+        arch=ti.cuda if arch == "cuda" else ti.cpu,
+        default_fp=ti.f64 if precision == "f64" else ti.f32,
+        default_ip=ti.i32,
+        log_level=ti.WARN,
+        random_seed=0,
+    )
+    if threads is not None and arch == "cpu":
+        kwargs["cpu_max_num_threads"] = int(threads)
+    ti.init(**kwargs)
+    got = ti.lang.impl.current_cfg().arch
+    if arch == "cuda" and got != ti.cuda:
+        ti.reset()
+        _current = None
+        raise TaichiSegError("CUDA was requested but Taichi could not start on a GPU here; use --arch cpu")
+    _current = want
+    _generation += 1
+    return _current
+
+
+def current() -> RuntimeConfig | None:
+    """The configuration in force, or None before the first :func:`ensure`."""
+    return _current
+
+
+def generation() -> int:
+    """Counts initialisations; a Simulation built under another generation is stale."""
+    return _generation
+
+
+def taichi_version() -> str:
+    """Taichi's version string (imports taichi)."""
+    return ".".join(str(v) for v in _taichi().__version__)
