@@ -1,0 +1,73 @@
+"""The ``taichi-seg`` command: argparse subcommands, one clear line per error.
+
+Subcommands live in the modules of :data:`COMMAND_MODULES`; each module exposes
+``add_subcommands(subparsers)`` and gives every parser it adds ``func=callable(args) -> int``.
+Errors that are the user's (``TaichiSegError``, bad files) print one line on stderr and exit 2;
+``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+from .errors import TaichiSegError
+
+#: Modules that contribute subcommands, in the order they appear in ``--help``.
+COMMAND_MODULES = (
+    "taichi_seg.commands",          # run, resume, list, info, demo
+    "taichi_seg.analysis.commands",  # analyze, reproduce
+    "taichi_seg.render.commands",    # render, view
+    "taichi_seg.interop.commands",   # export
+    "taichi_seg.sweep.commands",     # sweep, calibrate, threshold
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="taichi-seg",
+        description="Segregation by friction on a shaken plate: simulate, analyse, render.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:  # that part of the package is not installed in this build
+                continue
+            raise
+        module.add_subcommands(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("taichi-seg: interrupted", file=sys.stderr)
+        return 130
+    except (TaichiSegError, OSError) as exc:
+        if args.debug:
+            raise
+        print(f"taichi-seg: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # an internal error: still one line unless --debug
+        if args.debug:
+            raise
+        print(f"taichi-seg: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
+              file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
