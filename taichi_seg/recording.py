@@ -1,0 +1,678 @@
+"""Run folders: a scenario run on the engine, recorded so that nothing written is ever lost.
+
+:func:`run_scenario` resolves a scenario (``taichi_seg.scenarios``), validates every input, then
+creates ``recordings/<scenario>[-<variant>]-<UTC %Y%m%dT%H%M%SZ>/`` (docs/CONTRACT.md), runs the
+protocol (equilibrate, assign species, drive) and records:
+
+- ``manifest.json``: resolved parameters, plan, seeds, versions, status (running / completed /
+  failed with a reason), wall time;
+- ``timeseries.csv``: one row per sample and replica (counts left of the crest, energy books);
+- ``snapshots.npz``: the requested snapshot times, the movie frames, t = 0 and the end;
+- ``checkpoints/ckpt-<step>.npz``: the engine's full state (``Simulation.get_state``) plus how
+  far the records had got, every ``checkpoint_every`` seconds of wall time and at the end.
+
+Every file is written to a temporary name in the same folder, flushed to disk and renamed over
+the old one, so a reader (or a run killed at any instant) sees either the old or the new file,
+never a half-written one. :func:`resume_run` rebuilds the Simulation from the manifest and the
+latest checkpoint, truncates the records to what the checkpoint had seen and goes on; the
+events of a run are placed on whole time steps, so a resumed run takes exactly the steps of an
+uninterrupted one (bit-identical on the CPU in the engine's serial mode).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import platform
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time as _time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from . import __version__, runtime
+from .errors import ConfigError, SimulationError, TaichiSegError
+from .params import Params, flat_dict, params_from_dict
+from .scenarios import RunPlan, resolve
+from .snapshot import DISSIPATION_CHANNELS, Snapshot
+
+MANIFEST = "manifest.json"
+TIMESERIES = "timeseries.csv"
+SNAPSHOTS = "snapshots.npz"
+CHECKPOINTS = "checkpoints"
+TIMESERIES_COLUMNS = ("time", "replica", "n_left_smooth", "n_left_rough", "kinetic", "elastic", "work_drive",
+                      "work_gravity") + tuple(f"diss_{c}" for c in DISSIPATION_CHANNELS)
+SNAPSHOT_FIELDS = ("position", "velocity", "angular_velocity", "species", "active", "rolling")
+#: Checkpoints kept in ``checkpoints/`` (the newest ones; older ones are deleted after a write).
+KEEP_CHECKPOINTS = 2
+DEFAULT_BASE = Path("recordings")
+
+
+# ---- atomic files ---------------------------------------------------------------------------------
+def _atomic_write(path: Path, write) -> None:
+    """Write via ``write(fh)`` to ``path.tmp``, fsync, and rename over ``path``."""
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Replace ``path`` by ``text`` (UTF-8) atomically."""
+    _atomic_write(Path(path), lambda fh: fh.write(text.encode("utf-8")))
+
+
+def atomic_savez(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
+    """Replace ``path`` by an uncompressed ``.npz`` of ``arrays`` atomically."""
+    _atomic_write(Path(path), lambda fh: np.savez(fh, **arrays))
+
+
+# ---- provenance -----------------------------------------------------------------------------------
+def _utc_now() -> str:
+    return datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def git_revision() -> str | None:
+    """``git describe``-like revision of the package's checkout (``<sha>[+dirty]``), or None."""
+    here = Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
+                             timeout=5).stdout.strip()
+        if not sha:
+            return None
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        return sha + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def versions() -> dict[str, str]:
+    """Versions of taichi, numpy, python and taichi_seg."""
+    try:
+        ti_version = runtime.taichi_version()
+    except Exception:  # noqa: BLE001 - provenance must not stop a run
+        ti_version = "unknown"
+    return {"taichi": ti_version, "numpy": np.__version__, "python": platform.python_version(),
+            "taichi_seg": __version__}
+
+
+def _replica_diffs(params: Params, replica_params: Sequence[Params] | None, n: int) -> list[dict]:
+    if not replica_params:
+        return [{} for _ in range(n)]
+    base = flat_dict(params)
+    return [{k: v for k, v in flat_dict(p).items() if base.get(k) != v} for p in replica_params]
+
+
+# ---- the run folder -------------------------------------------------------------------------------
+class RunFolder:
+    """One run folder on disk: its manifest and the atomic writers of its records."""
+
+    def __init__(self, path: Path, manifest: dict):
+        self.path = Path(path)
+        self.manifest = manifest
+
+    # construction
+    @staticmethod
+    def default_path(base: Path, scenario: str, variant: str | None) -> Path:
+        """``base/<scenario>[-<variant>]-<UTC timestamp>``, with ``-2``, ``-3``... if taken."""
+        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        stem = f"{scenario}-{variant}-{stamp}" if variant else f"{scenario}-{stamp}"
+        path, k = Path(base) / stem, 2
+        while path.exists():
+            path, k = Path(base) / f"{stem}-{k}", k + 1
+        return path
+
+    @classmethod
+    def create(cls, path: Path, manifest: dict) -> "RunFolder":
+        """Make the folder (it must not exist, or be empty) and write the manifest.
+
+        Raises TaichiSegError (one line) if the folder cannot be made; leaves nothing behind then.
+        """
+        path = Path(path)
+        if path.exists() and (not path.is_dir() or any(path.iterdir())):
+            raise TaichiSegError(f"run folder {path} already exists and is not empty")
+        made = []
+        try:
+            for parent in reversed([path, *path.parents]):
+                if not parent.exists():
+                    parent.mkdir()
+                    made.append(parent)
+            (path / CHECKPOINTS).mkdir(exist_ok=True)
+            folder = cls(path, manifest)
+            folder.write_manifest()
+        except OSError as exc:
+            for p in reversed(made):
+                shutil.rmtree(p, ignore_errors=True)
+            raise TaichiSegError(f"cannot create run folder {path}: {exc.strerror or exc}") from None
+        return folder
+
+    @classmethod
+    def open(cls, path: Path) -> "RunFolder":
+        """An existing run folder; TaichiSegError if ``path`` is not one."""
+        path = Path(path)
+        mpath = path / MANIFEST
+        if not path.is_dir():
+            raise TaichiSegError(f"{path} is not a run folder (no such directory)")
+        if not mpath.is_file():
+            raise TaichiSegError(f"{path} is not a run folder (no {MANIFEST})")
+        try:
+            manifest = json.loads(mpath.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise TaichiSegError(f"{mpath}: unreadable manifest ({exc})") from None
+        if not isinstance(manifest, dict) or "scenario" not in manifest or "status" not in manifest:
+            raise TaichiSegError(f"{mpath}: not a taichi-seg run manifest")
+        return cls(path, manifest)
+
+    # writers
+    def write_manifest(self, **changes) -> None:
+        self.manifest.update(changes)
+        atomic_write_text(self.path / MANIFEST, json.dumps(self.manifest, indent=2, allow_nan=False) + "\n")
+
+    def write_timeseries(self, rows: Iterable[Sequence]) -> None:
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(TIMESERIES_COLUMNS)
+        for row in rows:
+            w.writerow([repr(float(v)) if isinstance(v, float) else v for v in row])
+        atomic_write_text(self.path / TIMESERIES, buf.getvalue())
+
+    def write_snapshots(self, snaps: Sequence[Mapping[str, np.ndarray]]) -> None:
+        if not snaps:
+            return
+        arrays = {"time": np.array([s["time"] for s in snaps], dtype=np.float64),
+                  "step": np.array([s["step"] for s in snaps], dtype=np.int64)}
+        for name in SNAPSHOT_FIELDS:
+            arrays[name] = np.stack([s[name] for s in snaps])
+        atomic_savez(self.path / SNAPSHOTS, arrays)
+
+    def write_checkpoint(self, state: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> Path:
+        """``checkpoints/ckpt-<step>.npz``: engine state (keys ``state.*``) and JSON ``meta``."""
+        arrays = {f"state.{k}": np.asarray(v) for k, v in state.items()}
+        arrays["meta"] = np.asarray(json.dumps(dict(meta)))
+        path = self.path / CHECKPOINTS / f"ckpt-{int(meta['step']):012d}.npz"
+        atomic_savez(path, arrays)
+        for old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
+            old.unlink(missing_ok=True)
+        return path
+
+    # readers
+    def checkpoints(self) -> list[Path]:
+        folder = self.path / CHECKPOINTS
+        return sorted(folder.glob("ckpt-*.npz")) if folder.is_dir() else []
+
+    def latest_checkpoint(self) -> tuple[dict, dict] | None:
+        """(engine state, meta) of the newest readable checkpoint, or None."""
+        for path in reversed(self.checkpoints()):
+            try:
+                with np.load(path, allow_pickle=False) as z:
+                    meta = json.loads(str(z["meta"]))
+                    state = {k[6:]: z[k] for k in z.files if k.startswith("state.")}
+                return state, meta
+            except (OSError, ValueError, KeyError):
+                continue  # unreadable: fall back to the one before
+        return None
+
+    def read_timeseries(self) -> list[list]:
+        """Rows of ``timeseries.csv`` with numbers parsed (replica and counts as int)."""
+        path = self.path / TIMESERIES
+        if not path.exists():
+            return []
+        with open(path, newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            header = next(reader, None)
+            if tuple(header or ()) != TIMESERIES_COLUMNS:
+                raise TaichiSegError(f"{path}: unexpected header")
+            return [[float(r[0]), int(r[1]), int(r[2]), int(r[3]), *map(float, r[4:])] for r in reader]
+
+    def read_snapshots(self) -> list[dict]:
+        path = self.path / SNAPSHOTS
+        if not path.exists():
+            return []
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        return [{"time": float(arrays["time"][i]), "step": int(arrays["step"][i]),
+                 **{name: arrays[name][i] for name in SNAPSHOT_FIELDS}} for i in range(len(arrays["time"]))]
+
+
+# ---- what is recorded ----------------------------------------------------------------------------
+def timeseries_rows(snap: Snapshot, crest_x: float) -> list[list]:
+    """One row per replica of :data:`TIMESERIES_COLUMNS` from a snapshot (SI units)."""
+    counts = snap.count_left_of(crest_x)
+    rows = []
+    for r in range(snap.n_replicas):
+        rows.append([float(snap.time), r, int(counts[r, 0]), int(counts[r, 1]), float(snap.kinetic[r]),
+                     float(snap.elastic[r]), float(snap.work_drive[r]), float(snap.work_gravity[r]),
+                     *(float(snap.dissipation[c][r]) for c in DISSIPATION_CHANNELS)])
+    return rows
+
+
+def snapshot_record(snap: Snapshot) -> dict:
+    """The fields of one entry of ``snapshots.npz``."""
+    return {"time": float(snap.time), "step": int(snap.step), "position": snap.position,
+            "velocity": snap.velocity, "angular_velocity": snap.angular_velocity,
+            "species": snap.species.astype(np.int8), "active": snap.active.astype(bool),
+            "rolling": snap.rolling.astype(bool)}
+
+
+@dataclass
+class Schedule:
+    """The events of a run on whole time steps: samples, snapshots, movie frames, the end."""
+
+    total: int  #: steps of the driven run
+    sample_stride: int  #: steps between timeseries samples
+    snapshot_steps: frozenset  #: steps of requested snapshots (with 0 and the end)
+    frame_stride: int  #: steps between movie frames (0: none)
+
+    @classmethod
+    def of(cls, plan: RunPlan, dt: float) -> "Schedule":
+        total = max(1, int(round(plan.seconds / dt)))
+        steps = {0, total} | {min(total, int(round(t / dt))) for t in plan.snapshot_times}
+        frame = int(round(plan.snapshot_every / dt)) if plan.snapshot_every > 0 else 0
+        return cls(total, max(1, int(round(plan.sample_every / dt))), frozenset(steps), max(frame, 0))
+
+    def is_sample(self, step: int) -> bool:
+        return step % self.sample_stride == 0 or step == self.total
+
+    def is_frame(self, step: int) -> bool:
+        return self.frame_stride > 0 and step % self.frame_stride == 0
+
+    def is_snapshot(self, step: int) -> bool:
+        return step in self.snapshot_steps or self.is_frame(step)
+
+    def next_event(self, step: int) -> int:
+        """The first event step after ``step``."""
+        candidates = [self.total, (step // self.sample_stride + 1) * self.sample_stride]
+        if self.frame_stride:
+            candidates.append((step // self.frame_stride + 1) * self.frame_stride)
+        candidates += [s for s in self.snapshot_steps if s > step]
+        return min(c for c in candidates if c > step)
+
+
+# ---- progress -------------------------------------------------------------------------------------
+class _Progress:
+    """tqdm bar over simulated time: fraction, sim-s per wall-s, ETA, live counts left of the crest."""
+
+    def __init__(self, enabled: bool, total: float, initial: float, show_counts: bool, label: str):
+        self.bar = None
+        self.show_counts = show_counts
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, unit="sim-s", desc=label, dynamic_ncols=True,
+                            file=sys.stderr, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} "
+                            "sim-s [{elapsed}<{remaining}, {rate_fmt}{postfix}]")
+
+    def update(self, t: float, snap: Snapshot | None, crest_x: float) -> None:
+        if self.bar is None:
+            return
+        if snap is not None and self.show_counts:
+            c = snap.count_left_of(crest_x).mean(axis=0)
+            self.bar.set_postfix_str(f"left of crest: smooth {c[0]:.1f}, rough {c[1]:.1f}", refresh=False)
+        self.bar.update(t - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def progress_wanted(quiet: bool) -> bool:
+    """A bar unless ``quiet`` or stderr is not a terminal."""
+    return not quiet and sys.stderr.isatty()
+
+
+# ---- movies ---------------------------------------------------------------------------------------
+def movie_observer_factory():
+    """``taichi_seg.render.MovieObserver``, or TaichiSegError when the renderer lacks it."""
+    try:
+        from .render import MovieObserver  # imported lazily: the renderer pulls in its own kernels
+    except ImportError as exc:
+        raise TaichiSegError(f"--movie needs taichi_seg.render.MovieObserver, which is not available "
+                             f"here ({exc}); record with --snapshot-every and render later") from None
+    return MovieObserver
+
+
+# ---- running --------------------------------------------------------------------------------------
+class _Terminated(Exception):
+    """SIGTERM arrived; handled like Ctrl-C (records flushed, run marked failed, resumable)."""
+
+
+@dataclass
+class _Session:
+    """The mutable part of one run while it goes: the Simulation, the records, the clocks."""
+
+    folder: RunFolder
+    plan: RunPlan
+    params: Params
+    sim: Any
+    schedule: Schedule
+    rows: list = field(default_factory=list)
+    snaps: list = field(default_factory=list)
+    wall_before: float = 0.0  #: wall seconds of earlier sessions of this run
+    checkpoint_every: float = 60.0
+    progress: bool = False
+    movie: Any = None
+    started: float = field(default_factory=_time.perf_counter)
+    last_checkpoint: float = field(default_factory=_time.perf_counter)
+
+    def wall(self) -> float:
+        return self.wall_before + (_time.perf_counter() - self.started)
+
+    def flush(self) -> None:
+        self.folder.write_timeseries(self.rows)
+        self.folder.write_snapshots(self.snaps)
+
+    def checkpoint(self) -> None:
+        self.flush()
+        meta = {"step": int(self.sim.step_count), "time": float(self.sim.time), "n_rows": len(self.rows),
+                "n_snapshots": len(self.snaps), "wall_seconds": self.wall()}
+        path = self.folder.write_checkpoint(self.sim.get_state(), meta)
+        self.folder.write_manifest(checkpoint=f"{CHECKPOINTS}/{path.name}", progress_time=float(self.sim.time),
+                                   wall_seconds=self.wall())
+        self.last_checkpoint = _time.perf_counter()
+
+    def record(self, step: int) -> Snapshot | None:
+        s = self.schedule
+        if not (s.is_sample(step) or s.is_snapshot(step)):
+            return None
+        snap = self.sim.snapshot()
+        if s.is_sample(step):
+            self.rows.extend(timeseries_rows(snap, self.params.crest_x))
+        if s.is_snapshot(step):
+            self.snaps.append(snapshot_record(snap))
+        if self.movie is not None and s.is_frame(step):
+            self.movie(snap)
+        return snap
+
+    def drive(self) -> None:
+        """Advance from the Simulation's step to the end, recording and checkpointing on the way."""
+        s, sim = self.schedule, self.sim
+        bar = _Progress(self.progress, self.plan.seconds, float(sim.time),
+                        self.params.hill.height > 0, self.plan.scenario)
+        try:
+            step = int(sim.step_count)
+            if step == 0:
+                bar.update(0.0, self.record(0), self.params.crest_x)
+            while step < s.total:
+                nxt = s.next_event(step)
+                sim.step(nxt - step)
+                step = nxt
+                snap = self.record(step)
+                bar.update(step * sim.dt, snap, self.params.crest_x)
+                if (self.checkpoint_every > 0 and step < s.total
+                        and _time.perf_counter() - self.last_checkpoint >= self.checkpoint_every):
+                    self.checkpoint()
+        finally:
+            bar.close()
+
+
+def _install_sigterm():
+    """Turn SIGTERM into :class:`_Terminated` while a run goes (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise _Terminated()
+
+    return signal.signal(signal.SIGTERM, handler)
+
+
+def _execute(session: _Session, prepare_fn) -> Path:
+    """Run ``prepare_fn`` then drive; mark the folder completed or failed (with the reason)."""
+    folder = session.folder
+    old = _install_sigterm()
+    try:
+        try:
+            prepare_fn(session)
+            session.drive()
+            session.checkpoint()
+            if session.movie is not None:
+                session.movie.close()
+        except (SimulationError, KeyboardInterrupt, _Terminated, Exception) as exc:
+            _fail(session, exc)
+            if isinstance(exc, _Terminated):
+                raise KeyboardInterrupt() from None
+            if isinstance(exc, SimulationError):
+                raise SimulationError(f"{exc} (run folder {folder.path} marked failed)", replica=exc.replica,
+                                      sphere=exc.sphere, time=exc.time) from None
+            raise
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
+    folder.write_manifest(status="completed", reason=None, end_time=_utc_now(), wall_seconds=session.wall(),
+                          progress_time=float(session.sim.time))
+    return folder.path
+
+
+def _fail(session: _Session, exc: BaseException) -> None:
+    if isinstance(exc, (KeyboardInterrupt, _Terminated)):
+        what = "SIGTERM" if isinstance(exc, _Terminated) else "interrupt (Ctrl-C)"
+        reason = f"interrupted by {what}; continue with: taichi-seg resume {session.folder.path}"
+    elif isinstance(exc, TaichiSegError):
+        reason = str(exc)
+    else:
+        reason = f"internal error: {type(exc).__name__}: {exc}"
+    try:
+        session.flush()  # records up to the last event are consistent with each other
+    except Exception:  # noqa: BLE001 - the failure being reported matters more
+        pass
+    t = float(session.sim.time) if session.sim is not None else 0.0
+    session.folder.write_manifest(status="failed", reason=reason, end_time=_utc_now(),
+                                  wall_seconds=session.wall(), progress_time=t)
+
+
+def _manifest(plan: RunPlan, params: Params, arch: str, threads, command) -> dict:
+    return {
+        "scenario": plan.scenario, "variant": plan.variant, "params": params.to_dict(),
+        "replica_params": _replica_diffs(params, None, plan.n_replicas),
+        "groups": [dict(g) for g in plan.group_labels], "seeds": list(plan.seeds),
+        "replicas": plan.n_replicas, "n_slots": plan.n_slots, "arch": arch,
+        "precision": params.numerics.precision, "threads": threads, "mode": None, "dt": params.dt,
+        "versions": versions(), "git_revision": git_revision(), "start_time": _utc_now(), "end_time": None,
+        "wall_seconds": 0.0, "seconds": plan.seconds, "status": "running", "reason": None,
+        "crest_x": params.crest_x, "box": {"length": params.box.length, "width": params.box.width},
+        "command": list(command) if command is not None else None, "plan": plan.to_dict(),
+        "checkpoint": None, "progress_time": 0.0, "resumes": 0, "equilibration": None,
+    }
+
+
+def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas: int | None = None,
+                 seed: int = 0, variant: str | None = None, overrides: Mapping[str, Any] | None = None,
+                 n_smooth: int | None = None, n_rough: int | None = None, groups: Sequence | None = None,
+                 out: str | Path | None = None, base: str | Path = DEFAULT_BASE, arch: str = "cpu",
+                 threads: int | None = None, mode: str = "auto", snapshot_times: Sequence[float] | None = None,
+                 snapshot_every: float | None = None, sample_every: float | None = None,
+                 equilibration: float | None = None, checkpoint_every: float = 60.0,
+                 progress: bool = False, movie: bool = False, command: Sequence[str] | None = None) -> Path:
+    """Run a scenario from start to end and return its run folder.
+
+    Everything is validated before the folder is created (bad scenario, variant, override, counts
+    that do not fit, unknown arch, missing renderer), so a bad input leaves nothing on disk. A
+    failure during the run (the engine's stability guard, Ctrl-C, SIGTERM) marks the folder
+    ``failed`` with the reason, keeps every record made so far and re-raises.
+
+    Args:
+        scenario: ``"c1"``, ``"c2"``, ``"c2-light"`` or a scenario TOML path.
+        seconds: driven simulated time [s] (default: the scenario's).
+        replicas: seeds per group (default: the scenario's); replica r has seed ``seed + r``.
+        seed: seed of replica 0.
+        variant: a variant of the scenario (``"no-sliding"``, ``"no-rolling-friction"``).
+        overrides: dotted parameter overrides in SI units (``{"drive.amplitude": 0.02}``).
+        n_smooth, n_rough: sphere counts (scenarios without groups).
+        groups: replica-group sizes (ints: smooth counts, or (n_smooth, n_rough) pairs).
+        out: the run folder itself (must not exist or be empty); default ``base/<name>-<stamp>``.
+        base: parent of the default run folder.
+        arch: "cpu", "cuda" or "auto"; threads: CPU threads (None: Taichi's default).
+        mode: engine mode ("auto", "serial", "replicas", "particles").
+        snapshot_times: requested snapshot times [s] (default: the scenario's).
+        snapshot_every: movie-frame interval [s] (0: none).
+        sample_every: timeseries interval [s].
+        equilibration: frictionless settling time before t = 0 [s] (default: the scenario's).
+        checkpoint_every: wall seconds between checkpoints (0: only at the end).
+        progress: show a tqdm bar on stderr.
+        movie: feed every frame to ``taichi_seg.render.MovieObserver`` (frames every 1 s if
+            ``snapshot_every`` is 0).
+        command: argv to record in the manifest.
+
+    Returns:
+        The run folder (``manifest.json`` status "completed").
+    """
+    from .scenarios import load_scenario
+
+    sc = load_scenario(scenario)
+    if movie and not snapshot_every and not sc.snapshot_every:
+        snapshot_every = 1.0
+    plan = resolve(sc, variant=variant, seconds=seconds, replicas=replicas, seed=seed, n_smooth=n_smooth,
+                   n_rough=n_rough, groups=groups, overrides=overrides, snapshot_times=snapshot_times,
+                   snapshot_every=snapshot_every, sample_every=sample_every, equilibration=equilibration)
+    params = plan.params()
+    arch = runtime.resolve_arch(arch)
+    _check_run_options(checkpoint_every, threads)
+    movie_cls = movie_observer_factory() if movie else None
+    path = Path(out) if out is not None else RunFolder.default_path(Path(base), plan.scenario, plan.variant)
+    folder = RunFolder.create(path, _manifest(plan, params, arch, threads, command))
+    session = _Session(folder, plan, params, None, None, checkpoint_every=checkpoint_every, progress=progress)
+
+    def prepare_fn(s: _Session) -> None:
+        from .scenarios.protocol import prepare
+
+        prepared = prepare(plan, params, arch=arch, threads=threads, mode=mode)
+        s.sim = prepared.simulation
+        s.schedule = Schedule.of(plan, s.sim.dt)
+        if movie_cls is not None:
+            s.movie = movie_cls(folder.path, params)
+        folder.write_manifest(mode=s.sim.mode, arch=s.sim.arch, dt=s.sim.dt, equilibration={
+            "seconds": plan.equilibration,
+            "lattice_spacing": [float(x) for x in prepared.spacing],
+            "max_overlap_after": [float(x) for x in prepared.overlap_after_equilibration],
+            "kinetic_after": [float(x) for x in prepared.equilibration_kinetic]})
+
+    return _execute(session, prepare_fn)
+
+
+def _check_run_options(checkpoint_every, threads) -> None:
+    if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, (int, float)) \
+            or not (checkpoint_every >= 0) or not math.isfinite(checkpoint_every):
+        raise ConfigError(f"--checkpoint-every must be a non-negative number of seconds (got {checkpoint_every!r})")
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+        raise ConfigError(f"--threads must be a positive integer (got {threads!r})")
+
+
+def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progress: bool = False,
+               movie: bool = False) -> Path:
+    """Continue a killed, interrupted or failed run from its latest checkpoint.
+
+    The Simulation is rebuilt from the manifest's resolved parameters, arch, threads and mode and
+    loaded with the checkpoint's state; records after the checkpoint are dropped and made again.
+    Without a checkpoint the run starts over from its plan (same seeds, same result).
+
+    Raises:
+        TaichiSegError: not a run folder, or the run is already completed.
+    """
+    folder = RunFolder.open(Path(path))
+    m = folder.manifest
+    if m["status"] == "completed":
+        raise TaichiSegError(f"{folder.path}: the run is already completed")
+    try:
+        plan = RunPlan.from_dict(m["plan"])
+        params = params_from_dict(m["params"], source=str(folder.path / MANIFEST))
+    except (KeyError, TypeError) as exc:
+        raise TaichiSegError(f"{folder.path / MANIFEST}: incomplete manifest ({exc})") from None
+    arch, threads = m.get("arch", "cpu"), m.get("threads")
+    mode = m.get("mode") or "auto"
+    checkpoint_every = 60.0 if checkpoint_every is None else checkpoint_every
+    _check_run_options(checkpoint_every, threads)
+    movie_cls = movie_observer_factory() if movie else None
+    ckpt = folder.latest_checkpoint()
+    wall_before = float(ckpt[1].get("wall_seconds", 0.0)) if ckpt else 0.0
+    folder.write_manifest(status="running", reason=None, end_time=None, resumes=int(m.get("resumes", 0)) + 1)
+    session = _Session(folder, plan, params, None, None, checkpoint_every=checkpoint_every, progress=progress,
+                       wall_before=wall_before)
+
+    def prepare_fn(s: _Session) -> None:
+        from .scenarios.protocol import new_simulation, prepare
+
+        if ckpt is None:
+            s.sim = prepare(plan, params, arch=arch, threads=threads, mode=mode).simulation
+        else:
+            state, meta = ckpt
+            s.sim = new_simulation(params, np.asarray(state["species"]), arch=arch, seed=plan.seeds[0],
+                                   threads=threads, mode=mode)
+            s.sim.load_state(state)
+            s.rows = folder.read_timeseries()[:int(meta["n_rows"])]
+            s.snaps = folder.read_snapshots()[:int(meta["n_snapshots"])]
+        s.schedule = Schedule.of(plan, s.sim.dt)
+        if movie_cls is not None:
+            s.movie = movie_cls(folder.path, params)
+
+    return _execute(session, prepare_fn)
+
+
+# ---- summaries ------------------------------------------------------------------------------------
+def summarize(path: str | Path) -> str:
+    """A few lines describing a run folder (for ``taichi-seg info``)."""
+    folder = RunFolder.open(Path(path))
+    m = folder.manifest
+    lines = [f"run folder   {folder.path}",
+             f"scenario     {m['scenario']}" + (f" (variant {m['variant']})" if m.get("variant") else ""),
+             f"status       {m['status']}" + (f": {m['reason']}" if m.get("reason") else ""),
+             f"simulated    {float(m.get('progress_time') or 0.0):.2f} of {float(m['seconds']):.2f} s",
+             f"replicas     {m['replicas']} x {m['n_slots']} slots, seeds {_ranges(m['seeds'])}",
+             f"engine       {m.get('arch')} / {m.get('precision')} / mode {m.get('mode')}, dt {m.get('dt', 0):.3g} s",
+             f"wall time    {float(m.get('wall_seconds') or 0.0):.1f} s, started {m.get('start_time')}"
+             + (f", ended {m['end_time']}" if m.get("end_time") else ""),
+             f"revision     {m.get('git_revision')}"]
+    groups = m.get("groups") or []
+    if any(groups):
+        sizes = sorted({g.get("n0") for g in groups if g})
+        lines.append(f"groups       N0 = {', '.join(str(s) for s in sizes)}")
+    rows = folder.read_timeseries()
+    if rows:
+        t_end = rows[-1][0]
+        last = [r for r in rows if r[0] == t_end]
+        first = [r for r in rows if r[0] == rows[0][0]]
+        lines.append(f"left of crest at t = {rows[0][0]:.1f} s: smooth {np.mean([r[2] for r in first]):.1f}, "
+                     f"rough {np.mean([r[3] for r in first]):.1f}; at t = {t_end:.1f} s: smooth "
+                     f"{np.mean([r[2] for r in last]):.1f}, rough {np.mean([r[3] for r in last]):.1f} (replica mean)")
+    snaps = folder.path / SNAPSHOTS
+    if snaps.exists():
+        with np.load(snaps) as z:
+            times = z["time"]
+        lines.append(f"snapshots    {len(times)} at t = {_times(times)} s")
+    ckpts = folder.checkpoints()
+    lines.append(f"checkpoints  {len(ckpts)}" + (f", latest {ckpts[-1].name}" if ckpts else ""))
+    return "\n".join(lines)
+
+
+def _ranges(seeds: Sequence[int]) -> str:
+    seeds = list(seeds)
+    if seeds and seeds == list(range(seeds[0], seeds[0] + len(seeds))) and len(seeds) > 2:
+        return f"{seeds[0]}..{seeds[-1]}"
+    return ", ".join(str(s) for s in seeds)
+
+
+def _times(times: np.ndarray) -> str:
+    if len(times) <= 8:
+        return ", ".join(f"{t:g}" for t in times)
+    return ", ".join(f"{t:g}" for t in times[:4]) + ", ..., " + ", ".join(f"{t:g}" for t in times[-2:])
+
+
+__all__ = ["CHECKPOINTS", "MANIFEST", "SNAPSHOTS", "TIMESERIES", "TIMESERIES_COLUMNS", "RunFolder", "Schedule",
+           "atomic_savez", "atomic_write_text", "git_revision", "progress_wanted", "resume_run", "run_scenario",
+           "summarize", "timeseries_rows", "versions"]
