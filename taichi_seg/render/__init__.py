@@ -1,0 +1,23 @@
+"""Rendering: snapshots -> images that look like the paper's photographs, frames and movies.
+
+    from taichi_seg.render import Renderer, render_run, MovieObserver
+    img = Renderer(params).render(snapshot, replica=0)          # (H, W, 3) uint8, y up
+    render_run("recordings/c2-...", fmt="gif", width=480)       # RUN/movie.gif
+    observer = MovieObserver.open(run_dir / "movie.mp4", params, fps=25)
+    sim.run(10.0, callback=observer, every=1 / 25); observer.close()
+
+The default backend is a Taichi raster kernel (ti.cpu or ti.cuda, no display, no Vulkan); "ggui"
+uses Taichi's offscreen Vulkan window where a driver exists, "numpy" needs no kernels at all.
+Importing this package does not import Taichi.
+"""
+
+from .movie import FORMATS, MovieObserver, MovieWriter, default_output, load_run, render_run, write_png
+from .renderer import BACKENDS, Renderer
+from .scene import Frame, Layout, centre_colour
+from .style import COLOUR_MODES, PALETTES, Palette, RenderStyle, palette
+
+__all__ = [
+    "BACKENDS", "COLOUR_MODES", "FORMATS", "Frame", "Layout", "MovieObserver", "MovieWriter", "PALETTES",
+    "Palette", "RenderStyle", "Renderer", "centre_colour", "default_output", "load_run", "palette",
+    "render_run", "write_png",
+]

@@ -1,0 +1,58 @@
+"""CLI subcommands ``render`` (film a run folder) and ``view`` (the live GGUI viewer)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .movie import FORMATS
+from .style import COLOUR_MODES, PALETTES
+
+
+def add_subcommands(subparsers) -> None:
+    p = subparsers.add_parser("render", help="render a run folder's snapshots to frames, MP4 or GIF",
+                              description="Render the snapshots of a run folder (snapshots.npz) to "
+                                          "RUN/movie.mp4, RUN/movie.gif or RUN/frames/000000.png ...")
+    p.add_argument("run_dir", metavar="DIR", help="run folder (recordings/<scenario>-<time>/)")
+    p.add_argument("--fps", type=float, default=None, help="frames per second (default: real time)")
+    p.add_argument("--format", dest="fmt", choices=FORMATS, default="mp4", help="output kind (default mp4)")
+    p.add_argument("--replica", type=int, default=0, help="replica to draw (default 0)")
+    p.add_argument("--palette", choices=sorted(PALETTES), default="paper", help="colours (default paper)")
+    p.add_argument("--colour", dest="colour_mode", choices=COLOUR_MODES, default="species",
+                   help="colour spheres by species, speed or rolling state")
+    p.add_argument("--width", type=int, default=1024, help="image width in pixels (default 1024)")
+    p.add_argument("--stride", type=int, default=1, help="use every n-th snapshot")
+    p.add_argument("--start", type=float, default=None, help="first time to film [s]")
+    p.add_argument("--end", type=float, default=None, help="last time to film [s]")
+    p.add_argument("--out", default=None, help="output path (default inside DIR)")
+    p.add_argument("--backend", choices=("taichi", "ggui", "numpy"), default="taichi",
+                   help="raster backend (default: the Taichi kernel)")
+    p.add_argument("--arch", choices=("cpu", "cuda", "auto"), default="cpu", help="Taichi arch (default cpu)")
+    p.set_defaults(func=_render)
+
+    v = subparsers.add_parser("view", help="live GGUI viewer of c1, c2 or a run folder",
+                              description="Open a window that runs c1/c2 live, or replays a run folder.")
+    v.add_argument("target", nargs="?", default="c2", metavar="c1|c2|RUN_DIR",
+                   help="scenario to simulate live, or a run folder to replay (default c2)")
+    v.add_argument("--arch", choices=("cpu", "cuda", "auto"), default="auto", help="Taichi arch (default auto)")
+    v.add_argument("--width", type=int, default=1280, help="window width in pixels (default 1280)")
+    v.add_argument("--palette", choices=sorted(PALETTES), default="paper", help="colours (default paper)")
+    v.add_argument("--seed", type=int, default=0, help="seed of the initial state (default 0)")
+    v.set_defaults(func=_view)
+
+
+def _render(args: argparse.Namespace) -> int:
+    from .movie import render_run
+
+    out = render_run(args.run_dir, fps=args.fps, fmt=args.fmt, replica=args.replica, out=args.out,
+                     stride=args.stride, start=args.start, end=args.end, backend=args.backend, arch=args.arch,
+                     progress=sys.stderr.isatty(), palette=args.palette, colour_mode=args.colour_mode,
+                     width=args.width)
+    print(out)
+    return 0
+
+
+def _view(args: argparse.Namespace) -> int:
+    from viewer.app import main as view_main
+
+    return view_main(args.target, arch=args.arch, width=args.width, palette=args.palette, seed=args.seed)

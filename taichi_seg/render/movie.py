@@ -1,0 +1,271 @@
+"""Frames and movies: PNG sequences, MP4 (imageio-ffmpeg, h264) and GIF, written atomically.
+
+:class:`MovieWriter` collects images into a temporary file (or folder) next to the target and
+renames it into place on :meth:`~MovieWriter.close`, so a reader never sees half a movie; on an
+error the temporary is removed. :class:`MovieObserver` renders each snapshot it is handed and
+appends it to an open writer, so a run can film itself as it goes (``sim.run(seconds,
+callback=observer, every=1 / fps)``). :func:`render_run` films a finished (or running) run folder
+from its ``snapshots.npz`` (format in docs/CONTRACT.md).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import TaichiSegError
+
+FORMATS = ("mp4", "gif", "frames")
+
+
+def _imageio():
+    import imageio.v2 as iio
+
+    return iio
+
+
+def _partial_name(path: Path, suffix: str) -> Path:
+    return path.with_name(f".{path.stem}.partial-{os.getpid()}{suffix}")
+
+
+def write_png(path, image: np.ndarray) -> Path:
+    """Write (H, W, 3) uint8 ``image`` as a PNG at ``path`` atomically; returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _partial_name(path, ".png")
+    try:
+        _imageio().imwrite(tmp, image)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def default_output(run_dir, fmt: str, replica: int = 0) -> Path:
+    """``RUN/movie.mp4``, ``RUN/movie.gif`` or ``RUN/frames`` (``-r<replica>`` for replicas > 0)."""
+    tag = "" if replica == 0 else f"-r{replica}"
+    run_dir = Path(run_dir)
+    return run_dir / f"frames{tag}" if fmt == "frames" else run_dir / f"movie{tag}.{fmt}"
+
+
+class MovieWriter:
+    """Append (H, W, 3) uint8 images; the output appears under its final name only on close.
+
+    Args:
+        path: target file (``.mp4``, ``.gif``) or folder (format "frames": ``000000.png``, ...).
+        fps: frames per second of the movie.
+        fmt: "mp4", "gif" or "frames" (default: from the suffix of ``path``; a folder otherwise).
+    """
+
+    def __init__(self, path, fps: float = 25.0, fmt: str | None = None):
+        self.path = Path(path)
+        fmt = fmt or (self.path.suffix.lstrip(".").lower() or "frames")
+        if fmt not in FORMATS:
+            raise TaichiSegError(f"unknown movie format '{fmt}' (choose from {', '.join(FORMATS)})")
+        if not fps > 0:
+            raise TaichiSegError(f"fps must be positive (got {fps})")
+        self.fmt, self.fps, self.count = fmt, float(fps), 0
+        self.shape: tuple[int, int] | None = None
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = _partial_name(self.path, "" if fmt == "frames" else f".{fmt}")
+        self._writer = None
+        if fmt == "frames":
+            self._tmp.mkdir()
+
+    def _open(self):
+        iio = _imageio()
+        if self.fmt == "mp4":
+            return iio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264", quality=7,
+                                  pixelformat="yuv420p", macro_block_size=16, ffmpeg_log_level="error")
+        # GIF through Pillow: per-frame duration in ms, stored in whole centiseconds (viewers
+        # clamp less than 2 cs), looping forever
+        duration_ms = 10 * max(2, int(round(100.0 / self.fps)))
+        return iio.get_writer(self._tmp, mode="I", duration=duration_ms, loop=0)
+
+    def append(self, image: np.ndarray) -> None:
+        """Add one frame (all frames must share one size)."""
+        image = np.asarray(image)
+        if self.shape is None:
+            self.shape = image.shape[:2]
+        elif image.shape[:2] != self.shape:
+            raise TaichiSegError(f"frame size {image.shape[:2]} differs from the movie's {self.shape}")
+        if self.fmt == "frames":
+            _imageio().imwrite(self._tmp / f"{self.count:06d}.png", image)
+        else:
+            if self._writer is None:
+                self._writer = self._open()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                self._writer.append_data(image)
+        self.count += 1
+
+    def close(self) -> Path:
+        """Finish the movie and move it into place; returns its path."""
+        if self._tmp is None:
+            return self.path
+        if self._writer is not None:
+            self._writer.close()
+        if self.fmt == "frames":
+            if self.path.exists():
+                shutil.rmtree(self.path)
+            os.replace(self._tmp, self.path)
+        elif self.count:
+            os.replace(self._tmp, self.path)
+        self._tmp = None
+        return self.path
+
+    def abort(self) -> None:
+        """Drop what was written; leave any earlier output untouched."""
+        if self._tmp is None:
+            return
+        try:
+            if self._writer is not None:
+                self._writer.close()
+        except Exception:  # the temporary is thrown away anyway
+            pass
+        if self._tmp.is_dir():
+            shutil.rmtree(self._tmp, ignore_errors=True)
+        else:
+            self._tmp.unlink(missing_ok=True)
+        self._tmp = None
+
+    def __enter__(self) -> "MovieWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+class MovieObserver:
+    """Callable that renders a Snapshot (or a Simulation's current snapshot) into a movie.
+
+    ``observer(snapshot)`` or ``observer(sim)`` appends one frame of ``replica``. It only reads
+    what it is given (never changes the simulation). Call :meth:`close` at the end of the run.
+    """
+
+    def __init__(self, renderer, writer: MovieWriter, replica: int = 0):
+        self.renderer, self.writer, self.replica = renderer, writer, int(replica)
+
+    @classmethod
+    def open(cls, path, params, fps: float = 25.0, fmt: str | None = None, replica: int = 0,
+             replica_params=None, capacity: int = 2048, backend: str = "taichi", **style) -> "MovieObserver":
+        """Build a Renderer for ``params`` and a MovieWriter for ``path`` in one go."""
+        from .renderer import Renderer
+
+        renderer = Renderer(params, capacity=capacity, backend=backend, replica_params=replica_params, **style)
+        return cls(renderer, MovieWriter(path, fps, fmt), replica)
+
+    def __call__(self, data) -> None:
+        snapshot = data.snapshot() if callable(getattr(data, "snapshot", None)) else data
+        self.writer.append(self.renderer.render(snapshot, self.replica))
+
+    def close(self) -> Path:
+        return self.writer.close()
+
+    def abort(self) -> None:
+        self.writer.abort()
+
+
+# ---- run folders ----------------------------------------------------------------------------------
+def load_run(run_dir):
+    """(params, replica_params or None, npz arrays dict) of a run folder (docs/CONTRACT.md)."""
+    from ..params import params_from_dict
+
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise TaichiSegError(f"{run_dir}: not a run folder")
+    manifest_path, snap_path = run_dir / "manifest.json", run_dir / "snapshots.npz"
+    if not manifest_path.exists():
+        raise TaichiSegError(f"{run_dir}: no manifest.json (is this a run folder?)")
+    if not snap_path.exists():
+        raise TaichiSegError(f"{run_dir}: no snapshots.npz yet (nothing to render)")
+    try:
+        manifest = json.loads(manifest_path.read_text())
+        params = params_from_dict(manifest["params"], str(manifest_path))
+    except (ValueError, KeyError) as exc:
+        raise TaichiSegError(f"{manifest_path}: unreadable manifest ({exc})") from None
+    replica_params = [params.with_overrides(d) if d else params for d in manifest.get("replica_params") or []]
+    try:
+        with np.load(snap_path) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as exc:
+        raise TaichiSegError(f"{snap_path}: unreadable ({exc})") from None
+    for key in ("time", "position", "species"):
+        if key not in arrays:
+            raise TaichiSegError(f"{snap_path}: missing array '{key}'")
+    return params, replica_params or None, arrays
+
+
+def snapshot_frame(arrays: dict, index: int) -> dict:
+    """The arrays of snapshot ``index`` of a snapshots.npz (all replicas), as a dict for Renderer."""
+    out = {k: arrays[k][index] for k in ("position", "species", "active", "velocity", "rolling") if k in arrays}
+    out["time"] = float(arrays["time"][index])
+    return out
+
+
+def real_time_fps(times: np.ndarray) -> float:
+    """Frame rate that plays snapshots spaced like ``times`` [s] in real time (1..60; 25 if unknown)."""
+    dt = np.diff(np.asarray(times, dtype=np.float64))
+    dt = dt[dt > 0]
+    if dt.size == 0:
+        return 25.0
+    return float(np.clip(round(1.0 / np.median(dt), 3), 1.0, 60.0))
+
+
+def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int = 0, out=None,
+               stride: int = 1, start: float | None = None, end: float | None = None,
+               backend: str = "taichi", arch: str | None = None, progress: bool = False, **style) -> Path:
+    """Film the snapshots of a run folder; returns the path of the movie (or frames folder).
+
+    Args:
+        run_dir: a run folder with manifest.json and snapshots.npz.
+        fps: frames per second (default: real time, from the snapshot spacing).
+        fmt: "mp4", "gif" or "frames".
+        replica: which replica to draw.
+        out: output path (default :func:`default_output`).
+        stride: use every ``stride``-th snapshot.
+        start, end: only snapshots with start <= t <= end [s].
+        style: RenderStyle options (``width=480``, ``palette="colorblind"``, ``colour_mode="speed"``).
+    """
+    from .renderer import Renderer
+
+    if fmt not in FORMATS:
+        raise TaichiSegError(f"unknown format '{fmt}' (choose from {', '.join(FORMATS)})")
+    if stride < 1:
+        raise TaichiSegError(f"stride must be >= 1 (got {stride})")
+    params, replica_params, arrays = load_run(run_dir)
+    n_replicas = arrays["position"].shape[1]
+    if not 0 <= replica < n_replicas:
+        raise TaichiSegError(f"replica {replica} does not exist (the run has {n_replicas})")
+    times = np.asarray(arrays["time"], dtype=np.float64)
+    keep = np.ones(times.shape, dtype=bool)
+    if start is not None:
+        keep &= times >= start
+    if end is not None:
+        keep &= times <= end
+    order = np.flatnonzero(keep)
+    order = order[np.argsort(times[order], kind="stable")][::stride]
+    if order.size == 0:
+        raise TaichiSegError(f"{run_dir}: no snapshots in the requested time range")
+    fps = fps or real_time_fps(times[order])
+    out = Path(out) if out else default_output(run_dir, fmt, replica)
+    renderer = Renderer(params, capacity=arrays["position"].shape[2], backend=backend, arch=arch,
+                        replica_params=replica_params, **style)
+    label = f"replica {replica}" if n_replicas > 1 else None
+    with MovieWriter(out, fps, fmt) as writer:
+        for i, s in enumerate(order):
+            writer.append(renderer.render(snapshot_frame(arrays, s), replica, label=label))
+            if progress and (i % 50 == 49 or i == order.size - 1):
+                print(f"\rrendered {i + 1}/{order.size} frames", end="", file=sys.stderr, flush=True)
+    if progress:
+        print(file=sys.stderr)
+    return out
