@@ -11,7 +11,9 @@ so the analysis and rendering code that never needs kernels does not pay for it.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 from dataclasses import dataclass
 
 from .errors import TaichiSegError
@@ -94,7 +96,8 @@ def ensure(arch: str = "cpu", precision: str = "f64", threads: int | None = None
     )
     if threads is not None and arch == "cpu":
         kwargs["cpu_max_num_threads"] = int(threads)
-    ti.init(**kwargs)
+    with _stdout_to_stderr():  # Taichi prints "[Taichi] Starting on arch=..." on stdout
+        ti.init(**kwargs)
     got = ti.lang.impl.current_cfg().arch
     if arch == "cuda" and got != ti.cuda:
         ti.reset()
@@ -103,6 +106,20 @@ def ensure(arch: str = "cpu", precision: str = "f64", threads: int | None = None
     _current = want
     _generation += 1
     return _current
+
+
+@contextlib.contextmanager
+def _stdout_to_stderr():
+    """Send file descriptor 1 to stderr for a moment, so piped output of our commands stays clean."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def current() -> RuntimeConfig | None:

@@ -1,0 +1,10 @@
+"""Physics of the model as Taichi functions (``@ti.func``), one module per interaction.
+
+- :mod:`.contact`: linear spring-dashpot normal force and capped viscous tangential force between
+  two spheres, or a sphere and a wall (MODEL.md sections 4 and 5).
+- :mod:`.substrate`: the velocity-level roll/slide projection and rolling friction (section 3).
+- :mod:`.hill`: the bent-plate profile of C2 and its slope force (section 6).
+
+The functions take every input as an argument and return a vector, so they hold no state; the
+step order that calls them is written once, in :mod:`taichi_seg.simulation`.
+"""

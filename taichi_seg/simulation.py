@@ -1,0 +1,768 @@
+"""The engine: R independent replicas of N spheres on the shaken plate, advanced by Taichi kernels.
+
+:class:`Simulation` owns the state (fields shaped ``(R, N)``), the per-replica parameters, the
+neighbour lists and the energy books, and writes the order of one time step out once
+(:meth:`Simulation._replica_step` and its parallel twin), following MODEL.md section 7 in the frame
+co-moving with the plate (section 1):
+
+1. forces at t_n from x_n, v_n, w_n: pairs (Verlet list) -> F, tau_z; walls; slope ``-m g sin``;
+   pseudo-force ``+m A w^2 sin(w t_n)``; rolling friction (rolling spheres only, section 3.3);
+2. ``v* = v + dt F/m``; ``w_z += dt tau_z / I`` (w_x, w_y unchanged);
+3. substrate projection (section 3.2) -> v_{n+1}, w_x, w_y, rolling flag;
+4. ``x_{n+1} = x_n + dt v_{n+1}``; periodic wrap; absorbing right wall; guards; list check.
+
+Three execution modes share those functions:
+
+- ``"serial"`` (CPU default): one kernel launch advances every replica by many steps in
+  serialized loops with a half Verlet list (each pair once). Bit-identical from run to run.
+- ``"replicas"``: as "serial", but the replica loop is a parallel loop (one thread per replica)
+  with plain, non-atomic updates, since a replica belongs to one thread. On Taichi 1.7.4 here it
+  measured no faster than "serial" (the CPU thread pool does not split a 4-iteration loop); to use
+  several cores, run replicas in several processes (``taichi-seg sweep`` does).
+- ``"particles"`` (CUDA default): one launch per step, parallel over every (replica, sphere),
+  full list gathered per sphere. Also runs on the CPU, which is how the tests check it.
+
+Energy books per replica (float64, joules): work of the pseudo-force and of gravity along the hill,
+and the dissipation of each channel of :data:`taichi_seg.snapshot.DISSIPATION_CHANNELS`. Over any
+run ``work in = change in (kinetic + elastic) + dissipation`` up to the integrator's error (the
+tests bound it); :attr:`Snapshot.energy_residual` reports it.
+"""
+
+
+
+import math
+import time as _time
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import runtime
+from .errors import ConfigError, SimulationError, TaichiSegError
+from .params import GRAVITY, Params, check_replica_compatible
+from .snapshot import DISSIPATION_CHANNELS, Snapshot
+
+ti = runtime._taichi()
+
+from .physics.contact import contact_force  # noqa: E402
+from .physics.hill import slope, slope_factors  # noqa: E402
+from .physics.substrate import project, rolling_friction  # noqa: E402
+
+MODES = ("auto", "serial", "replicas", "particles")
+
+# Layout of the per-replica energy books (float64).
+_B_DRIVE, _B_GRAVITY = 0, 1
+_B_NORMAL, _B_TANGENTIAL, _B_WALLS, _B_SUBSTRATE, _B_ROLLING, _B_ABSORBED = 2, 3, 4, 5, 6, 7
+_N_BOOKS = 8
+
+# Error codes set by the kernels (first error per replica wins).
+_E_NAN, _E_OVERLAP, _E_CELL, _E_NEIGHBOUR, _E_OUTSIDE = 1, 2, 3, 4, 5
+
+
+@ti.data_oriented
+class Simulation:
+    """R replicas of N sphere slots on the shaken plate (MODEL.md sections 1-8).
+
+    Args:
+        params: model parameters (SI units); replica 0 uses them unless ``replica_params`` is given.
+        species: (R, N) int array: 0 smooth (light), 1 rough (dark), -1 empty slot.
+        arch: "cpu", "cuda" or "auto".
+        seed: seed of :attr:`rng`, the generator scenarios use to build initial states; recorded
+            in provenance. The kernels themselves are deterministic.
+        replica_params: optional list of R Params that differ from ``params`` only in
+            :data:`taichi_seg.params.PER_REPLICA_KEYS` (drive, friction coefficients, restitution,
+            hill height); all replicas still advance in the same kernel launches.
+        mode: "auto", "serial", "replicas" or "particles" (module docstring).
+        threads: CPU threads for Taichi (None: all cores; "serial" uses one either way).
+
+    The initial state is every active sphere at rest on a triangular lattice filling the box from
+    the left; use :meth:`set_state` to set positions, velocities and spins.
+    """
+
+    def __init__(self, params: Params, species, arch: str = "cpu", seed: int = 0,
+                 replica_params: Sequence[Params] | None = None, mode: str = "auto",
+                 threads: int | None = None):
+        species = np.asarray(species)
+        if species.ndim != 2 or species.shape[0] < 1 or species.shape[1] < 1:
+            raise ConfigError(f"species must be an (R, N) integer array with R, N >= 1 (got shape {species.shape})")
+        if not np.issubdtype(species.dtype, np.integer) or species.min() < -1 or species.max() > 1:
+            raise ConfigError("species values must be 0 (smooth), 1 (rough) or -1 (empty slot)")
+        if mode not in MODES:
+            raise ConfigError(f"unknown mode '{mode}' (choose from {', '.join(MODES)})")
+        self.R, self.N = (int(s) for s in species.shape)
+        self.params = params
+        if replica_params is None:
+            replica_params = [params] * self.R
+        replica_params = list(replica_params)
+        if len(replica_params) != self.R:
+            raise ConfigError(f"replica_params has {len(replica_params)} entries for {self.R} replicas")
+        for rp in replica_params:
+            check_replica_compatible(params, rp)
+        self.replica_params = replica_params
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+
+        cfg = runtime.ensure(arch, params.numerics.precision, threads)
+        self.arch = cfg.arch
+        self._generation = runtime.generation()
+        if mode == "auto":
+            mode = "particles" if self.arch == "cuda" else "serial"
+        self.mode = mode
+        self.half_list = mode in ("serial", "replicas")
+        self.step_count = 0
+        self._steps_per_launch = 64
+        self._initial_energy = np.zeros(self.R)
+
+        self._set_constants(params)
+        self._allocate()
+        self.set_species(species)
+        for r, rp in enumerate(replica_params):
+            self._write_replica_params(r, rp)
+        self._set_lattice_state()
+
+    # ---- construction ---------------------------------------------------------------------------
+    def _set_constants(self, p: Params) -> None:
+        """Compile-time constants (baked into the kernels once per Simulation)."""
+        self.d = p.spheres.diameter
+        self.radius = p.spheres.radius
+        self.mass = p.spheres.mass
+        self.inertia = p.spheres.inertia
+        self.k = p.contact.stiffness
+        self.k_wall = p.wall_stiffness
+        self.m_bar = p.reduced_mass
+        self.dt = p.dt
+        self.length = p.box.length
+        self.width = p.box.width
+        self.periodic = p.box.transverse == "periodic"
+        self.crest_x = p.crest_x
+        self.absorbing = bool(p.hill.absorbing_right_wall)
+        self.sliding = bool(p.substrate.sliding)
+        self.roll_factor = p.substrate.rolling_force_factor
+        self.roll_always = bool(p.substrate.rolling_friction_while_sliding)
+        self.nu_mean = p.contact.sphere_friction == "mean"
+        self.nu_wall_species = p.contact.wall_friction == "species"
+        self.max_overlap = p.numerics.max_overlap * self.d
+        self.cutoff = (1.0 + p.numerics.skin) * self.d
+        self.half_skin2 = (0.5 * p.numerics.skin * self.d) ** 2
+        self.cell_cap = p.numerics.cell_capacity
+        self.nbr_cap = p.numerics.neighbour_capacity
+        self.ncx = max(1, int(self.length / self.cutoff))
+        self.ncy = max(1, int(self.width / self.cutoff))
+        if self.periodic and self.ncy < 3:
+            raise ConfigError(f"{p.source}: box.width must be at least 3 list cut-offs "
+                              f"({3 * self.cutoff:.4g} m) with periodic transverse boundaries")
+        # (axis, inward sign, position) of each wall: x = 0, x = L, and y = 0, y = W unless periodic
+        self._walls = [(0, 1.0, 0.0), (0, -1.0, self.length)]
+        if not self.periodic:
+            self._walls += [(1, 1.0, 0.0), (1, -1.0, self.width)]
+        self.serialize = self.mode == "serial"
+        self.cell_w = self.length / self.ncx
+        self.cell_h = self.width / self.ncy
+
+    def _allocate(self) -> None:
+        R, N = self.R, self.N
+        self.x = ti.Vector.field(2, float, shape=(R, N))
+        self.v = ti.Vector.field(2, float, shape=(R, N))
+        self.w = ti.Vector.field(3, float, shape=(R, N))
+        self.f = ti.Vector.field(2, float, shape=(R, N))
+        self.tz = ti.field(float, shape=(R, N))
+        self.rolling = ti.field(ti.i32, shape=(R, N))
+        self.species = ti.field(ti.i32, shape=(R, N))
+        self.active = ti.field(ti.i32, shape=(R, N))
+        self.books = ti.field(ti.f64, shape=(R, _N_BOOKS))
+        # per-replica parameters
+        self.rp_mu = ti.Vector.field(3, float, shape=(R, 2))  # (mu_s, mu_k, mu_r) per species
+        self.rp_drive = ti.Vector.field(2, float, shape=R)  # (A [m], omega [rad/s])
+        self.rp_gamma = ti.Vector.field(2, float, shape=R)  # (gamma_N pair, gamma_N wall) [1/s]
+        self.rp_nu = ti.Vector.field(2, float, shape=R)  # (nu sphere, nu wall) when constant
+        self.rp_slope = ti.Vector.field(2, float, shape=R)  # (tan theta_L, s_R)
+        # neighbour search: cell list -> Verlet list
+        self.cell_count = ti.field(ti.i32, shape=(R, self.ncx, self.ncy))
+        self.cell_items = ti.field(ti.i32, shape=(R, self.ncx, self.ncy, self.cell_cap))
+        self.nbr = ti.field(ti.i32, shape=(R, N, self.nbr_cap))
+        self.nbr_count = ti.field(ti.i32, shape=(R, N))
+        self.x_ref = ti.Vector.field(2, float, shape=(R, N))
+        self.need_rebuild = ti.field(ti.i32, shape=R)
+        # guards
+        self.err = ti.field(ti.i32, shape=R)
+        self.err_sphere = ti.field(ti.i32, shape=R)
+        self.err_step = ti.field(ti.i64, shape=R)
+        self.err_value = ti.field(ti.f64, shape=R)
+
+    def _write_replica_params(self, r: int, p: Params) -> None:
+        for s, sp in enumerate(p.species):
+            self.rp_mu[r, s] = (sp.mu_s, sp.mu_k, sp.mu_r)
+        self.rp_drive[r] = (p.drive.amplitude, p.drive.omega)
+        self.rp_gamma[r] = (p.gamma_n, p.gamma_n_wall)
+        nu = 0.0 if p.contact.sphere_friction == "mean" else float(p.contact.sphere_friction)
+        nu_w = 0.0 if p.contact.wall_friction == "species" else float(p.contact.wall_friction)
+        self.rp_nu[r] = (nu, nu_w)
+        self.rp_slope[r] = (p.left_slope, p.right_slope)
+
+    def set_replica_params(self, r: int, params: Params) -> None:
+        """Give replica ``r`` new per-replica parameters (drive, mu, e, hill) without recompiling.
+
+        Raises ConfigError if ``params`` differs from the simulation's in a key that is not in
+        :data:`taichi_seg.params.PER_REPLICA_KEYS`.
+        """
+        self._check_alive()
+        if not 0 <= r < self.R:
+            raise ConfigError(f"replica {r} out of range 0..{self.R - 1}")
+        check_replica_compatible(self.params, params)
+        self.replica_params[r] = params
+        self._write_replica_params(r, params)
+
+    def set_species(self, species) -> None:
+        """Set the species of every slot, (R, N) int: 0 smooth, 1 rough, -1 empty (inactive)."""
+        self._check_alive()
+        species = np.asarray(species, dtype=np.int32)
+        if species.shape != (self.R, self.N):
+            raise ConfigError(f"species must have shape {(self.R, self.N)} (got {species.shape})")
+        self.species.from_numpy(species)
+        self.active.from_numpy((species >= 0).astype(np.int32))
+        self._invalidate_lists()
+
+    def _set_lattice_state(self) -> None:
+        spacing = 1.05 * self.d
+        rows = max(1, int((self.width - self.d) / (spacing * math.sqrt(3) / 2)) + 1)
+        cols = max(1, int((self.length - self.d - 0.5 * spacing) / spacing) + 1)
+        if rows * cols < self.N:
+            raise ConfigError(f"{self.N} spheres do not fit on a lattice in the "
+                              f"{self.length} m x {self.width} m box")
+        idx = np.arange(self.N)
+        col, row = idx // rows, idx % rows
+        pos = np.stack([self.radius + 0.01 * self.d + col * spacing + 0.5 * spacing * (row % 2),
+                        self.radius + 0.01 * self.d + row * spacing * math.sqrt(3) / 2], axis=1)
+        self.set_state(position=np.broadcast_to(pos, (self.R, self.N, 2)),
+                       velocity=np.zeros((self.R, self.N, 2)),
+                       angular_velocity=np.zeros((self.R, self.N, 3)),
+                       rolling=np.zeros((self.R, self.N), dtype=bool))
+
+    # ---- state in and out -----------------------------------------------------------------------
+    def _check_alive(self) -> None:
+        if runtime.generation() != self._generation:
+            raise TaichiSegError("this Simulation belongs to an earlier Taichi runtime (Taichi was "
+                                 "re-initialised for another arch or precision); create it again")
+
+    def _invalidate_lists(self) -> None:
+        self.need_rebuild.fill(1)
+
+    def _check_shape(self, name: str, a, last: int) -> np.ndarray:
+        a = np.asarray(a, dtype=np.float64)
+        if a.shape != (self.R, self.N, last):
+            raise ConfigError(f"{name} must have shape {(self.R, self.N, last)} (got {a.shape})")
+        if not np.all(np.isfinite(a)):
+            raise ConfigError(f"{name} contains NaN or infinite values")
+        return a
+
+    def set_state(self, position=None, velocity=None, angular_velocity=None, rolling=None) -> None:
+        """Set positions (R,N,2) [m], velocities (R,N,2) [m/s], spins (R,N,3) [rad/s], in the plate frame.
+
+        Omitted arrays keep their values. ``rolling`` (R,N) bool sets the substrate-contact state
+        (default False: the first step decides with the kinetic cap). Neighbour lists are rebuilt.
+        """
+        self._check_alive()
+        dtype = np.float64 if self.params.numerics.precision == "f64" else np.float32
+        if position is not None:
+            self.x.from_numpy(self._check_shape("position", position, 2).astype(dtype))
+            self._invalidate_lists()
+        if velocity is not None:
+            self.v.from_numpy(self._check_shape("velocity", velocity, 2).astype(dtype))
+        if angular_velocity is not None:
+            self.w.from_numpy(self._check_shape("angular_velocity", angular_velocity, 3).astype(dtype))
+        if rolling is not None:
+            rolling = np.asarray(rolling)
+            if rolling.shape != (self.R, self.N):
+                raise ConfigError(f"rolling must have shape {(self.R, self.N)} (got {rolling.shape})")
+            self.rolling.from_numpy(rolling.astype(np.int32))
+
+    @property
+    def time(self) -> float:
+        """Simulated time t = step_count * dt [s]; the plate is at x_s = A sin(omega t)."""
+        return self.step_count * self.dt
+
+    @time.setter
+    def time(self, value: float) -> None:
+        self.step_count = int(round(value / self.dt))
+
+    @property
+    def n_replicas(self) -> int:
+        return self.R
+
+    @property
+    def n_slots(self) -> int:
+        return self.N
+
+    def reset_energy_books(self) -> None:
+        """Zero the work and dissipation books; the current energy becomes the reference."""
+        self._check_alive()
+        self.books.fill(0.0)
+        snap = self.snapshot()
+        self._initial_energy = snap.kinetic + snap.elastic
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        """Everything needed to continue the run bit-identically (for checkpoints), as numpy."""
+        self._check_alive()
+        names = ("x", "v", "w", "rolling", "species", "active", "books", "nbr", "nbr_count", "x_ref",
+                 "need_rebuild", "rp_mu", "rp_drive", "rp_gamma", "rp_nu", "rp_slope")
+        out = {name: getattr(self, name).to_numpy() for name in names}
+        out["step_count"] = np.asarray(self.step_count, dtype=np.int64)
+        out["initial_energy"] = np.asarray(self._initial_energy, dtype=np.float64)
+        out["shape"] = np.asarray([self.R, self.N, self.nbr_cap], dtype=np.int64)
+        return out
+
+    def load_state(self, state: dict) -> None:
+        """Restore a :meth:`get_state` dict (same R, N and capacities)."""
+        self._check_alive()
+        shape = tuple(int(s) for s in np.asarray(state["shape"]))
+        if shape != (self.R, self.N, self.nbr_cap):
+            raise ConfigError(f"state is for (R, N, slots) = {shape}, this simulation has "
+                              f"{(self.R, self.N, self.nbr_cap)}")
+        for name in ("x", "v", "w", "rolling", "species", "active", "books", "nbr", "nbr_count", "x_ref",
+                     "need_rebuild", "rp_mu", "rp_drive", "rp_gamma", "rp_nu", "rp_slope"):
+            field = getattr(self, name)
+            field.from_numpy(np.asarray(state[name]).astype(field.to_numpy().dtype, copy=False))
+        self.step_count = int(state["step_count"])
+        self._initial_energy = np.asarray(state["initial_energy"], dtype=np.float64)
+
+    def snapshot(self) -> Snapshot:
+        """Numpy copies of the state and energy books now (see :class:`Snapshot`)."""
+        self._check_alive()
+        x = self.x.to_numpy().astype(np.float64)
+        v = self.v.to_numpy().astype(np.float64)
+        w = self.w.to_numpy().astype(np.float64)
+        species = self.species.to_numpy().astype(np.int8)
+        active = self.active.to_numpy().astype(bool)
+        books = self.books.to_numpy()
+        live = active[..., None]
+        kinetic = (0.5 * self.mass * np.sum(np.where(live, v, 0.0) ** 2, axis=(1, 2))
+                   + 0.5 * self.inertia * np.sum(np.where(live, w, 0.0) ** 2, axis=(1, 2)))
+        return Snapshot(
+            time=self.time, step=self.step_count, position=x, velocity=v, angular_velocity=w,
+            species=species, rolling=self.rolling.to_numpy().astype(bool), active=active,
+            kinetic=kinetic, elastic=self._elastic_energy(x, active),
+            work_drive=books[:, _B_DRIVE].copy(), work_gravity=books[:, _B_GRAVITY].copy(),
+            dissipation={c: books[:, _B_NORMAL + i].copy() for i, c in enumerate(DISSIPATION_CHANNELS)},
+            initial_energy=self._initial_energy.copy(),
+        )
+
+    def _elastic_energy(self, x: np.ndarray, active: np.ndarray) -> np.ndarray:
+        """Spring energy (1/2) k delta^2 of every pair and wall contact now, (R,) [J]."""
+        from scipy.spatial import cKDTree
+
+        out = np.zeros(self.R)
+        r_ = self.radius
+        for r in range(self.R):
+            pos = x[r][active[r]]
+            if len(pos) == 0:
+                continue
+            if self.periodic:
+                pts = pos.copy()
+                pts[:, 1] = np.mod(pts[:, 1], self.width)
+                tree = cKDTree(pts, boxsize=[1e6 * self.length, self.width])
+            else:
+                pts = pos
+                tree = cKDTree(pts)
+            pairs = tree.query_pairs(self.d, output_type="ndarray")
+            if len(pairs):
+                dr = pts[pairs[:, 0]] - pts[pairs[:, 1]]
+                if self.periodic:
+                    dr[:, 1] -= self.width * np.round(dr[:, 1] / self.width)
+                delta = self.d - np.linalg.norm(dr, axis=1)
+                out[r] += 0.5 * self.k * np.sum(delta**2)
+            walls = [np.maximum(r_ - pos[:, 0], 0), np.maximum(pos[:, 0] - (self.length - r_), 0)]
+            if not self.periodic:
+                walls += [np.maximum(r_ - pos[:, 1], 0), np.maximum(pos[:, 1] - (self.width - r_), 0)]
+            out[r] += 0.5 * self.k_wall * sum(np.sum(wl**2) for wl in walls)
+        return out
+
+    # ---- neighbour search (cell list -> Verlet list) ----------------------------------------------
+    @ti.func
+    def _min_image(self, dr):
+        if ti.static(self.periodic):
+            dr[1] -= self.width * ti.round(dr[1] / self.width)
+        return dr
+
+    @ti.func
+    def _cell_of(self, p):
+        cx = ti.min(ti.max(ti.cast(ti.floor(p[0] / self.cell_w), ti.i32), 0), self.ncx - 1)
+        y = p[1]
+        if ti.static(self.periodic):
+            y -= self.width * ti.floor(y / self.width)
+        cy = ti.min(ti.max(ti.cast(ti.floor(y / self.cell_h), ti.i32), 0), self.ncy - 1)
+        return cx, cy
+
+    @ti.func
+    def _flag(self, r, code, i, value):
+        if self.err[r] == 0:
+            self.err[r] = code
+            self.err_sphere[r] = i
+            self.err_value[r] = value
+
+    @ti.func
+    def _clear_cell(self, r, cx, cy):
+        self.cell_count[r, cx, cy] = 0
+
+    @ti.func
+    def _bin(self, r, i):
+        """Put sphere i into its cell; an overflowing cell is an error, never a silent drop."""
+        if self.active[r, i] == 1:
+            cx, cy = self._cell_of(self.x[r, i])
+            slot = ti.atomic_add(self.cell_count[r, cx, cy], 1)
+            if slot < self.cell_cap:
+                self.cell_items[r, cx, cy, slot] = i
+            else:
+                self._flag(r, _E_CELL, i, slot + 1)
+
+    @ti.func
+    def _list(self, r, i):
+        """Verlet list of sphere i: partners within (1 + skin) d (only j > i for a half list)."""
+        count = 0
+        if self.active[r, i] == 1:
+            xi = self.x[r, i]
+            cx, cy = self._cell_of(xi)
+            for ox, oy in ti.static(ti.ndrange((-1, 2), (-1, 2))):
+                qx = cx + ox
+                qy = cy + oy
+                if ti.static(self.periodic):
+                    qy = (qy + self.ncy) % self.ncy
+                if 0 <= qx < self.ncx and 0 <= qy < self.ncy:
+                    for q in range(ti.min(self.cell_count[r, qx, qy], self.cell_cap)):
+                        j = self.cell_items[r, qx, qy, q]
+                        take = j != i
+                        if ti.static(self.half_list):
+                            take = j > i
+                        if take:
+                            dr = self._min_image(xi - self.x[r, j])
+                            if dr.dot(dr) < self.cutoff * self.cutoff:
+                                if count < self.nbr_cap:
+                                    self.nbr[r, i, count] = j
+                                else:
+                                    self._flag(r, _E_NEIGHBOUR, i, count + 1)
+                                count += 1
+            self.x_ref[r, i] = xi
+        self.nbr_count[r, i] = ti.min(count, self.nbr_cap)
+
+    @ti.func
+    def _build_serial(self, r):
+        for cx, cy in ti.ndrange(self.ncx, self.ncy):
+            self._clear_cell(r, cx, cy)
+        for i in range(self.N):
+            self._bin(r, i)
+        for i in range(self.N):
+            self._list(r, i)
+        self.need_rebuild[r] = 0
+
+    # ---- one step --------------------------------------------------------------------------------
+    @ti.func
+    def _pair(self, r, i, j):
+        """contact_force between spheres i and j of replica r (MODEL.md 4.1-4.2)."""
+        nu = self.rp_nu[r][0]
+        if ti.static(self.nu_mean):
+            nu = 0.5 * (self.rp_mu[r, self.species[r, i]][1] + self.rp_mu[r, self.species[r, j]][1])
+        dr = self._min_image(self.x[r, i] - self.x[r, j])
+        return contact_force(dr, self.v[r, i] - self.v[r, j], self.w[r, i][2] + self.w[r, j][2],
+                             self.d, self.radius, self.k, self.rp_gamma[r][0], self.m_bar, nu)
+
+    @ti.func
+    def _gather(self, r, i):
+        """Sum the pair forces on sphere i over its full list; returns vec2 (P_normal, P_tangential).
+
+        Each pair is seen from both spheres, so each side books half of its dissipation.
+        """
+        force = ti.Vector([0.0, 0.0])
+        torque = 0.0
+        books = ti.Vector([0.0, 0.0])
+        if self.active[r, i] == 1:
+            for q in range(self.nbr_count[r, i]):
+                res = self._pair(r, i, self.nbr[r, i, q])
+                force += ti.Vector([res[0], res[1]])
+                torque += res[2]
+                books += 0.5 * ti.Vector([res[3], res[4]])
+                if res[5] > self.max_overlap:
+                    self._flag(r, _E_OVERLAP, i, res[5])
+        self.f[r, i] = force
+        self.tz[r, i] = torque
+        return books
+
+    @ti.func
+    def _scatter(self, r, i):
+        """Half-list pair forces of sphere i, added to both partners; returns (P_normal, P_tangential)."""
+        books = ti.Vector([0.0, 0.0])
+        if self.active[r, i] == 1:
+            for q in range(self.nbr_count[r, i]):
+                j = self.nbr[r, i, q]
+                res = self._pair(r, i, j)
+                fij = ti.Vector([res[0], res[1]])
+                # plain read-modify-write: replica r belongs to one thread, so no atomics are needed
+                self.f[r, i] = self.f[r, i] + fij
+                self.f[r, j] = self.f[r, j] - fij
+                self.tz[r, i] = self.tz[r, i] + res[2]
+                self.tz[r, j] = self.tz[r, j] + res[2]
+                books += ti.Vector([res[3], res[4]])
+                if res[5] > self.max_overlap:
+                    self._flag(r, _E_OVERLAP, i, res[5])
+        return books
+
+    @ti.func
+    def _wall(self, r, i, dist, normal, nu):
+        """contact_force with a wall at distance ``dist`` along inward ``normal`` (MODEL.md 5)."""
+        return contact_force(dist * normal, self.v[r, i], self.w[r, i][2], self.radius, self.radius,
+                             self.k_wall, self.rp_gamma[r][1], self.mass, nu)
+
+    @ti.func
+    def _update(self, r, i, t):
+        """Steps 1 (per-sphere forces) to 4 of MODEL.md section 7 for sphere i.
+
+        Consumes the pair force in f[r, i], tz[r, i] and clears it. Returns the energy-book
+        increments vec6 ``(W_drive, W_gravity, D_walls, D_substrate, D_rolling, D_absorbed)`` [J].
+        """
+        out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        if self.active[r, i] == 1:
+            dt = self.dt
+            m = self.mass
+            x = self.x[r, i]
+            v = self.v[r, i]
+            w = self.w[r, i]
+            sp = self.species[r, i]
+            mu = self.rp_mu[r, sp]
+            force = self.f[r, i]
+            torque = self.tz[r, i]
+            # walls (MODEL.md 5): x = 0 and x = L always; y = 0 and y = W unless periodic
+            nu_w = self.rp_nu[r][1]
+            if ti.static(self.nu_wall_species):
+                nu_w = mu[1]
+            p_wall = 0.0
+            for axis, sign, origin in ti.static(self._walls):
+                dist = sign * (x[axis] - origin)
+                if dist < self.radius:
+                    normal = ti.Vector([sign if axis == 0 else 0.0, sign if axis == 1 else 0.0])
+                    res = self._wall(r, i, dist, normal, nu_w)
+                    force += ti.Vector([res[0], res[1]])
+                    torque += res[2]
+                    p_wall += res[3] + res[4]
+                    if res[5] > self.max_overlap:
+                        self._flag(r, _E_OVERLAP, i, res[5])
+            # slope and normal load (MODEL.md 6), pseudo-force of the plate (MODEL.md 1)
+            sc = slope_factors(slope(x[0], self.crest_x, self.rp_slope[r][0], self.rp_slope[r][1]))
+            load = m * GRAVITY * sc[1]
+            f_gravity = -m * GRAVITY * sc[0]
+            drive = self.rp_drive[r]
+            f_drive = m * drive[0] * drive[1] * drive[1] * ti.cast(ti.sin(ti.cast(drive[1], ti.f64) * t), float)
+            # rolling friction on rolling spheres (MODEL.md 3.3; open choice 5: also while sliding)
+            f_roll = ti.Vector([0.0, 0.0])
+            if self.rolling[r, i] == 1 or ti.static(self.roll_always):
+                f_roll = rolling_friction(v, mu[2], load, self.roll_factor, m, dt)
+            # kick (step 2)
+            v_star = v + (dt / m) * (force + f_roll + ti.Vector([f_gravity + f_drive, 0.0]))
+            w[2] += dt * torque / self.inertia
+            v_mid = 0.5 * (v + v_star)
+            # substrate projection (step 3, MODEL.md 3.2)
+            res = project(v_star, w, self.rolling[r, i], mu[0], mu[1], load, m, self.inertia,
+                          self.radius, dt, self.sliding)
+            v_new = ti.Vector([res[0], res[1]])
+            w_new = ti.Vector([res[2], res[3], w[2]])
+            e_before = 0.5 * m * v_star.dot(v_star) + 0.5 * self.inertia * (w[0] * w[0] + w[1] * w[1])
+            e_after = 0.5 * m * v_new.dot(v_new) + 0.5 * self.inertia * (w_new[0] * w_new[0] + w_new[1] * w_new[1])
+            out = ti.Vector([f_drive * v_mid[0] * dt, f_gravity * v_mid[0] * dt, p_wall * dt,
+                             e_before - e_after, -f_roll.dot(v_mid) * dt, 0.0])
+            # drift (step 4)
+            x_new = x + dt * v_new
+            if ti.static(self.periodic):
+                x_new[1] -= self.width * ti.floor(x_new[1] / self.width)
+            self.rolling[r, i] = ti.cast(res[4], ti.i32)
+            self.f[r, i] = ti.Vector([0.0, 0.0])
+            self.tz[r, i] = 0.0
+            # guards: NaN anywhere shows as a failed comparison
+            if not (ti.abs(x_new[0] - 0.5 * self.length) < 0.5 * self.length + self.d
+                    and ti.abs(x_new[1] - 0.5 * self.width) < 0.5 * self.width + self.d):
+                code = _E_OUTSIDE
+                if not (ti.abs(v_new[0]) < 1e30 and ti.abs(v_new[1]) < 1e30 and ti.abs(x_new[0]) < 1e30):
+                    code = _E_NAN
+                self._flag(r, code, i, x_new[0])
+            if ti.static(self.absorbing):
+                if x_new[0] > self.length - self.d:
+                    # an absorbed sphere leaves the system with its kinetic energy
+                    out[5] = e_after + 0.5 * self.inertia * w_new[2] * w_new[2]
+                    v_new = ti.Vector([0.0, 0.0])
+                    w_new = ti.Vector([0.0, 0.0, 0.0])
+                    self.active[r, i] = 0
+                    self.need_rebuild[r] = 1
+            self.x[r, i] = x_new
+            self.v[r, i] = v_new
+            self.w[r, i] = w_new
+            disp = self._min_image(x_new - self.x_ref[r, i])
+            if disp.dot(disp) > self.half_skin2:
+                self.need_rebuild[r] = 1
+        return out
+
+    @ti.func
+    def _replica_step(self, r, t, step):
+        """One time step of replica r in serialized loops (modes "serial" and "replicas")."""
+        if self.need_rebuild[r] == 1:
+            self._build_serial(r)
+        pair_books = ti.Vector([0.0, 0.0])
+        if ti.static(self.half_list):
+            for i in range(self.N):
+                pair_books += self._scatter(r, i)
+        else:
+            for i in range(self.N):
+                pair_books += self._gather(r, i)
+        sphere_books = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        for i in range(self.N):
+            sphere_books += self._update(r, i, t)
+        self._add_books(r, pair_books, sphere_books)
+        if self.err[r] != 0:
+            self.err_step[r] = step
+
+    @ti.func
+    def _add_books(self, r, pair_books, sphere_books):
+        dt = self.dt
+        self.books[r, _B_NORMAL] += pair_books[0] * dt
+        self.books[r, _B_TANGENTIAL] += pair_books[1] * dt
+        self.books[r, _B_DRIVE] += sphere_books[0]
+        self.books[r, _B_GRAVITY] += sphere_books[1]
+        self.books[r, _B_WALLS] += sphere_books[2]
+        self.books[r, _B_SUBSTRATE] += sphere_books[3]
+        self.books[r, _B_ROLLING] += sphere_books[4]
+        self.books[r, _B_ABSORBED] += sphere_books[5]
+
+    @ti.kernel
+    def _advance_serial(self, n: ti.i32, step0: ti.i64):
+        """Modes "serial" / "replicas": every replica advances n steps in one launch."""
+        ti.loop_config(serialize=self.serialize, block_dim=1)
+        for r in range(self.R):
+            for s in range(n):
+                if self.err[r] == 0:
+                    step = step0 + s
+                    self._replica_step(r, ti.cast(step, ti.f64) * self.dt, step)
+
+    # mode "particles": one launch per step; the top-level loops run in order, each in parallel
+    @ti.kernel
+    def _step_particles(self, step: ti.i64):
+        for r, cx, cy in ti.ndrange(self.R, self.ncx, self.ncy):
+            if self.need_rebuild[r] == 1:
+                self._clear_cell(r, cx, cy)
+        for r, i in ti.ndrange(self.R, self.N):
+            if self.need_rebuild[r] == 1:
+                self._bin(r, i)
+        for r, i in ti.ndrange(self.R, self.N):
+            if self.need_rebuild[r] == 1:
+                self._list(r, i)
+        for r in range(self.R):
+            self.need_rebuild[r] = 0
+        for r, i in ti.ndrange(self.R, self.N):
+            if self.err[r] == 0:
+                self._add_books(r, self._gather(r, i), ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+        t = ti.cast(step, ti.f64) * self.dt
+        for r, i in ti.ndrange(self.R, self.N):
+            if self.err[r] == 0:
+                self._add_books(r, ti.Vector([0.0, 0.0]), self._update(r, i, t))
+        for r in range(self.R):
+            if self.err[r] != 0 and self.err_step[r] == 0:
+                self.err_step[r] = step
+
+    # ---- driving the kernels ---------------------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        """Advance every replica by ``n`` time steps of :attr:`dt` seconds."""
+        self._check_alive()
+        n = int(n)
+        if n < 0:
+            raise ConfigError(f"step count must be >= 0 (got {n})")
+        done = 0
+        while done < n:
+            chunk = min(n - done, self._steps_per_launch)
+            start = _time.perf_counter()
+            if self.mode == "particles":
+                for s in range(chunk):
+                    self._step_particles(self.step_count + s)
+            else:
+                self._advance_serial(chunk, self.step_count)
+            self._raise_if_failed(chunk)
+            self.step_count += chunk
+            done += chunk
+            # aim for ~0.2 s per launch: few launches, yet responsive to Ctrl-C and progress bars
+            elapsed = _time.perf_counter() - start
+            if chunk == self._steps_per_launch:
+                target = int(chunk * 0.2 / max(elapsed, 1e-6))
+                self._steps_per_launch = int(min(max(target, 16), 4 * chunk, 1 << 20))
+
+    def run(self, seconds: float, callback: Callable[["Simulation"], None] | None = None,
+            every: float | None = None) -> None:
+        """Advance by ``seconds`` of simulated time (rounded to whole steps).
+
+        Args:
+            seconds: simulated time to add [s].
+            callback: called as ``callback(sim)`` every ``every`` seconds of simulated time (and
+                not at the start).
+            every: callback interval [s]; default: once, at the end.
+        """
+        if not (seconds >= 0 and math.isfinite(seconds)):
+            raise ConfigError(f"seconds must be a non-negative number (got {seconds})")
+        total = int(round(seconds / self.dt))
+        if callback is None:
+            self.step(total)
+            return
+        stride = total if not every else max(1, int(round(every / self.dt)))
+        done = 0
+        while done < total:
+            chunk = min(stride, total - done)
+            self.step(chunk)
+            done += chunk
+            callback(self)
+
+    def _raise_if_failed(self, chunk: int) -> None:
+        err = self.err.to_numpy()
+        if not err.any():
+            return
+        r = int(np.flatnonzero(err)[0])
+        code = int(err[r])
+        sphere = int(self.err_sphere.to_numpy()[r])
+        step = int(self.err_step.to_numpy()[r])
+        value = float(self.err_value.to_numpy()[r])
+        t = step * self.dt
+        where = f"replica {r}, sphere {sphere}, t = {t:.6g} s (step {step})"
+        hint = f"; try a smaller numerics.dt (now {self.dt:.3g} s)"
+        if code == _E_OVERLAP:
+            msg = (f"overlap {value / self.d:.3g} d exceeds numerics.max_overlap = "
+                   f"{self.max_overlap / self.d:.3g} d at {where}{hint}")
+        elif code == _E_NAN:
+            msg = f"non-finite position or velocity at {where}{hint}"
+        elif code == _E_OUTSIDE:
+            msg = f"sphere left the box (x = {value:.4g} m) at {where}{hint}"
+        elif code == _E_CELL:
+            msg = (f"neighbour cell overflow ({int(value)} spheres > numerics.cell_capacity = "
+                   f"{self.cell_cap}) at {where}; raise numerics.cell_capacity")
+        else:
+            msg = (f"Verlet list overflow ({int(value)} partners > numerics.neighbour_capacity = "
+                   f"{self.nbr_cap}) at {where}; raise numerics.neighbour_capacity")
+        raise SimulationError(msg, replica=r, sphere=sphere, time=t)
+
+    # ---- for tests and diagnostics ---------------------------------------------------------------
+    def contact_pairs(self) -> list[set[tuple[int, int]]]:
+        """Per replica, the set of pairs (i < j) the Verlet lists see in contact now (dist < d)."""
+        self._check_alive()
+        self._rebuild_now()
+        x = self.x.to_numpy().astype(np.float64)
+        nbr, count = self.nbr.to_numpy(), self.nbr_count.to_numpy()
+        out = []
+        for r in range(self.R):
+            pairs = set()
+            for i in range(self.N):
+                for j in nbr[r, i, :count[r, i]]:
+                    dr = x[r, i] - x[r, j]
+                    if self.periodic:
+                        dr[1] -= self.width * np.round(dr[1] / self.width)
+                    if dr @ dr < self.d**2:
+                        pairs.add((min(i, int(j)), max(i, int(j))))
+            out.append(pairs)
+        return out
+
+    @ti.kernel
+    def _rebuild_kernel(self):
+        ti.loop_config(serialize=True)
+        for r in range(self.R):
+            self._build_serial(r)
+
+    def _rebuild_now(self) -> None:
+        self._rebuild_kernel()
+        self._raise_if_failed(0)
