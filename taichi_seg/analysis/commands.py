@@ -1,0 +1,92 @@
+"""Subcommands ``analyze`` and ``reproduce`` of the ``taichi-seg`` command.
+
+``analyze DIR`` writes figures (PNG, PDF) and ``analysis.json`` into a run folder and prints a
+short summary. ``reproduce`` runs c1, c2, c2-light and both ablations through the scenario runner
+(``taichi_seg.recording.run_scenario``, imported only when needed), analyses them and writes
+``report.md``; if the runner cannot be imported it fails with one line saying so.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime, timezone
+from pathlib import Path
+
+
+def _summary(result: dict) -> list[str]:
+    lines = [f"{result['run']}: {result.get('scenario')} ({result.get('status')}), {result['replicas']} replicas, "
+             f"t_end = {result['time_end']:.4g} s"]
+    for g in (result.get("escape") or {}).get("groups", []):
+        lab = ", ".join(f"{k}={v}" for k, v in (g.get("label") or {}).items()) or "all"
+        for sp, ens in g["species"].items():
+            fit = ens.get("fit") or {}
+            frac = ens["fraction_left_end"]
+            b, c = fit.get("b"), fit.get("c")
+            fit_text = f"b = {b:.4g}, c = {c:.4g}" if b is not None and c is not None else "no fit"
+            left = f"{frac['mean']:.2f}" if frac.get("mean") is not None else "n/a"
+            lines.append(f"  [{lab}] {sp}: N0 = {ens['n0']:g}, left at end {left}, {fit_text}")
+    shared = (result.get("escape") or {}).get("light_only_shared_fit")
+    if shared and shared.get("b") is not None:
+        lines.append(f"  light only, shared fit: b = {shared['b']:.4g}, c = {shared['c']:.4g}")
+    for p in (result.get("mixing") or {}).get("panels", []):
+        mix = p.get("mixing_index_mean")
+        pv = p.get("shuffle_p_min")
+        lines.append(f"  t = {p['time']:.0f} s: mixing index {mix if mix is None else round(mix, 3)}, "
+                     f"shuffle p (min over replicas) {pv}")
+    if result.get("figures"):
+        lines.append(f"  figures: {', '.join(result['figures'])}")
+    return lines
+
+
+def cmd_analyze(args) -> int:
+    from .run import analyze_run
+
+    result = analyze_run(args.folder, k=args.k, figures=not args.no_figures, n_perm=args.permutations)
+    print("\n".join(_summary(result)))
+    print(Path(args.folder) / "analysis.json")
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    from .report import load_calibration, load_runner, reproduce
+
+    size = "full" if args.full else ("tiny" if args.tiny else "quick")
+    runner = load_runner()  # fails with one line before anything is created
+    calibration = load_calibration(args.calibrated) if args.calibrated else None
+    out = Path(args.out) if args.out else Path("recordings") / (
+        "reproduce-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
+    report = reproduce(out, size=size, arch=args.arch, runner=runner, calibration=calibration,
+                       progress=not args.quiet, log=lambda m: print(m, flush=True))
+    print(report)
+    return 0
+
+
+def add_subcommands(subparsers) -> None:
+    """Add ``analyze`` and ``reproduce`` to the ``taichi-seg`` parser."""
+    p = subparsers.add_parser("analyze", help="figures and analysis.json for a run folder",
+                              description="Escape fits (hill runs) or neighbour-colour statistics (flat C1 "
+                                          "runs); writes PNG/PDF figures and analysis.json into the folder.")
+    p.add_argument("folder", help="run folder (manifest.json, timeseries.csv, snapshots.npz)")
+    p.add_argument("--k", type=int, default=6, help="nearest neighbours per sphere in C1 statistics (default 6)")
+    p.add_argument("--permutations", type=int, default=199,
+                   help="colour-shuffle permutations at each C1 panel time (default 199)")
+    p.add_argument("--no-figures", action="store_true", help="write analysis.json only")
+    p.set_defaults(func=cmd_analyze)
+
+    p = subparsers.add_parser("reproduce", help="rerun the paper's study and write report.md",
+                              description="Run c1, c2, c2-light and the two ablations, analyse them and write "
+                                          "report.md comparing our numbers with the paper's.")
+    size = p.add_mutually_exclusive_group()
+    size.add_argument("--quick", action="store_true",
+                      help="reduced times and counts, ~15 min on 2 CPU cores (default)")
+    size.add_argument("--full", action="store_true", help="the paper's protocol (hours on a CPU)")
+    size.add_argument("--tiny", action="store_true", help="smoke test in seconds; the numbers mean nothing")
+    p.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "auto"), help="Taichi backend (default cpu)")
+    p.add_argument("--out", help="folder for the runs and report.md (default recordings/reproduce-<UTC time>)")
+    p.add_argument("--calibrated", metavar="FILE",
+                   help='JSON {"name", "how", "overrides": {dotted key: value}}: also run this parameter set '
+                        "as a second column")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_reproduce)
+
+
+__all__ = ["add_subcommands"]

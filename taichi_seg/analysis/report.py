@@ -1,0 +1,483 @@
+"""The reproduction report: our numbers beside the paper's, for the paper's and calibrated parameters.
+
+:func:`write_report` takes run folders that already exist (analysing any that lack
+``analysis.json``) and writes ``report.md``: the protocol actually run (read from the manifests),
+a table with, per quantity, the paper's value, ours with its uncertainty and "agree" / "differ"
+for each parameter set, a plain list of where we differ, and the figures.
+:func:`reproduce` runs the study first, through a runner with the keyword interface of
+``taichi_seg.recording.run_scenario``, then calls :func:`write_report`.
+
+Agreement rules (stated in the report too; the paper gives no uncertainties, so a relative
+tolerance stands in for them):
+
+- fitted b, c: |ours - paper| <= max(2 sigma, 25 % of the paper value), sigma the replica spread
+  (the fit's standard error when there is one replica or a shared fit);
+- C1 at 16 min: the colour-shuffle p-value >= 0.05 / R in every replica (binomial-consistent);
+  at 1 min: p < 0.01 in every replica (not binomial);
+- C2 light left at the end: N_l/N_l0 <= (paper curve at that time) + 0.3; dark left >= 0.8;
+  separation N_d/N_d0 - N_l/N_l0 >= 0.5 (the MODEL.md section 10 band);
+- light only, curvature: c N0 / b increases with N0;
+- ablation (i), no sliding: both species <= 0.05 left at the end;
+- ablation (ii), mu_r = 0: largest separation over time < 0.5 ("no high degree of segregation").
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Callable, Mapping
+
+from ..errors import TaichiSegError
+from .escape import PAPER, escape_curve
+from .run import SHUFFLE_PERMUTATIONS, analyze_run
+
+#: Keys of the runs in a reproduction, in report order.
+RUN_KEYS = ("c1", "c2", "c2-light", "c2-no-sliding", "c2-no-rolling-friction")
+
+REL_TOL = 0.25          # relative tolerance on fitted b, c
+LIGHT_BAND = 0.3        # allowed excess of N_l/N_l0 over the paper's curve at the end
+DARK_MIN = 0.8          # N_d/N_d0 at the end, "very few d cross"
+SEPARATION_MIN = 0.5    # strong segregation
+ALL_GONE = 0.05         # "all the particles escape"
+P_MIXED = 0.05          # shuffle p at 16 min (divided by the number of replicas)
+P_SEGREGATED = 0.01     # shuffle p at 1 min
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the study: runner keywords for a given size."""
+
+    key: str
+    scenario: str
+    variant: str | None = None
+    kwargs: dict = field(default_factory=dict)
+
+
+def _c1_quick_box(scale_area: float) -> dict:
+    """Box overrides that keep C1's 80 % area fraction for scale_area x the spheres."""
+    s = math.sqrt(scale_area)
+    return {"box.length": round(0.2873 * s, 5), "box.width": round(0.1123 * s, 5)}
+
+
+#: What each size runs (keywords of the runner). ``full`` is the paper's protocol (the scenario
+#: files' defaults); ``quick`` is meant to finish in ~15 min on 2 CPU cores; ``tiny`` is a smoke test.
+PLANS: dict[str, tuple[RunSpec, ...]] = {
+    "full": (
+        RunSpec("c1", "c1"),
+        RunSpec("c2", "c2"),
+        RunSpec("c2-light", "c2-light"),
+        RunSpec("c2-no-sliding", "c2", "no-sliding"),
+        RunSpec("c2-no-rolling-friction", "c2", "no-rolling-friction"),
+    ),
+    "quick": (
+        RunSpec("c1", "c1", kwargs=dict(seconds=120.0, n_smooth=200, n_rough=200,
+                                        overrides=_c1_quick_box(0.2),
+                                        snapshot_times=[7.5, 45.0, 120.0])),
+        RunSpec("c2", "c2", kwargs=dict(seconds=300.0, replicas=4)),
+        RunSpec("c2-light", "c2-light", kwargs=dict(seconds=300.0, replicas=1, groups=[25, 50, 100])),
+        RunSpec("c2-no-sliding", "c2", "no-sliding", kwargs=dict(seconds=150.0, replicas=2)),
+        RunSpec("c2-no-rolling-friction", "c2", "no-rolling-friction",
+                kwargs=dict(seconds=150.0, replicas=2)),
+    ),
+    "tiny": (
+        RunSpec("c1", "c1", kwargs=dict(seconds=0.5, n_smooth=20, n_rough=20,
+                                        overrides=_c1_quick_box(0.02), equilibration=0.05,
+                                        snapshot_times=[0.1, 0.3, 0.5])),
+        RunSpec("c2", "c2", kwargs=dict(seconds=0.5, replicas=1, n_smooth=5, n_rough=5,
+                                        equilibration=0.05, sample_every=0.05)),
+        RunSpec("c2-light", "c2-light", kwargs=dict(seconds=0.5, replicas=1, groups=[3, 6],
+                                                    equilibration=0.05, sample_every=0.05)),
+        RunSpec("c2-no-sliding", "c2", "no-sliding",
+                kwargs=dict(seconds=0.5, replicas=1, n_smooth=5, n_rough=5, equilibration=0.05,
+                            sample_every=0.05)),
+        RunSpec("c2-no-rolling-friction", "c2", "no-rolling-friction",
+                kwargs=dict(seconds=0.5, replicas=1, n_smooth=5, n_rough=5, equilibration=0.05,
+                            sample_every=0.05)),
+    ),
+}
+
+
+# ---- reading analyses -------------------------------------------------------------------------
+def _analysis(run_dir) -> dict:
+    path = Path(run_dir) / "analysis.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    return analyze_run(run_dir)
+
+
+def _num(x, fmt=".4g") -> str:
+    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
+
+
+def _pm(mean, std, fmt=".3g") -> str:
+    if mean is None:
+        return "n/a"
+    return f"{format(mean, fmt)} ± {_num(std, fmt)}" if std is not None else format(mean, fmt)
+
+
+def _get(d, *keys):
+    for k in keys:
+        if d is None:
+            return None
+        d = d.get(k) if isinstance(d, dict) else (d[k] if isinstance(d, list) and len(d) > k else None)
+    return d
+
+
+@dataclass(frozen=True)
+class Row:
+    quantity: str
+    paper: str
+    values: tuple   # one (text, verdict) per parameter set; verdict "agree" | "differ" | "n/a"
+
+
+def _verdict(ok) -> str:
+    return "n/a" if ok is None else ("agree" if ok else "differ")
+
+
+def _compare_fit(value, err, spread, paper) -> tuple[str, str]:
+    if value is None:
+        return "no fit", "n/a"
+    sigma = spread if spread not in (None, 0.0) else err
+    tol = max(2 * sigma if sigma is not None else 0.0, REL_TOL * abs(paper))
+    text = f"{value:.4g} ± {_num(sigma, '.2g')}"
+    return text, _verdict(abs(value - paper) <= tol)
+
+
+def _escape_group(an: dict, index: int = 0) -> dict | None:
+    return _get(an, "escape", "groups", index)
+
+
+def _fraction(group, species) -> tuple[float | None, float | None]:
+    f = _get(group, "species", species, "fraction_left_end")
+    return (None, None) if f is None else (f.get("mean"), f.get("std"))
+
+
+def _rows_for(an: Mapping[str, dict]) -> dict[str, tuple[str, str]]:
+    """Quantity id -> (our value text, verdict) for one parameter set's analyses."""
+    out: dict[str, tuple[str, str]] = {}
+    c1 = an.get("c1")
+    panels = _get(c1, "mixing", "panels") or []
+    if panels:
+        scaled = _get(c1, "mixing", "panel_times_scaled")
+        for qid, panel, want_mixed in (("c1_late", panels[-1], True), ("c1_early", panels[0], False)):
+            ps = [_get(r, "shuffle", "p_value") for r in panel["replicas"] if "shuffle" in r]
+            mix = panel.get("mixing_index_mean")
+            if not ps:
+                out[qid] = ("no statistics", "n/a")
+                continue
+            when = f"t = {panel['time']:.0f} s" + (" (run shortened)" if scaled else "")
+            if want_mixed:
+                ok = min(ps) >= P_MIXED / len(ps)
+                text = f"p = {min(ps):.3g} (min of {len(ps)}), mixing index {_num(mix, '.2f')}, {when}"
+            else:
+                ok = max(ps) < P_SEGREGATED
+                text = f"p = {max(ps):.3g} (max of {len(ps)}), mixing index {_num(mix, '.2f')}, {when}"
+            out[qid] = (text, _verdict(ok))
+    c2 = _escape_group(an.get("c2"))
+    if c2 is not None:
+        light = _get(c2, "species", "light")
+        fit = _get(light, "fit")
+        for p in ("b", "c"):
+            spread = _get(light, f"replica_{p}", "std")
+            out[f"c2_{p}"] = _compare_fit(_get(fit, p), _get(fit, f"{p}_err"), spread, PAPER["c2"][p])
+        dec = _get(fit, "decays")
+        out["c2_decays"] = (("yes" if dec else "no") if dec is not None else "no fit",
+                            _verdict(None if dec is None else bool(dec)))
+        t_end = _get(an.get("c2"), "escape", "time_end")
+        n0 = _get(light, "n0") or 50.0
+        paper_frac = float(escape_curve([t_end], PAPER["c2"]["b"], PAPER["c2"]["c"], n0)[0] / n0)
+        m, s = _fraction(c2, "light")
+        out["c2_light_left"] = (f"{_pm(m, s)} at {t_end:.0f} s (paper curve there: {paper_frac:.2f})",
+                                _verdict(None if m is None else m <= paper_frac + LIGHT_BAND))
+        m, s = _fraction(c2, "dark")
+        out["c2_dark_left"] = (f"{_pm(m, s)} at {t_end:.0f} s", _verdict(None if m is None else m >= DARK_MIN))
+        sep = _get(c2, "separation")
+        if sep:
+            out["c2_separation"] = (f"{sep['end']:.2f} at the end (max {sep['max']:.2f} at "
+                                    f"{sep['time_of_max']:.0f} s)", _verdict(sep["end"] >= SEPARATION_MIN))
+    light_run = _get(an.get("c2-light"), "escape")
+    shared = _get(light_run, "light_only_shared_fit")
+    if shared and "b" in shared:
+        for p in ("b", "c"):
+            out[f"light_{p}"] = _compare_fit(shared[p], shared[f"{p}_err"], None, PAPER["c2-light"][p])
+    curv = _get(light_run, "light_only_curvature")
+    if curv:
+        pairs = ", ".join(f"{n0:g}: {_num(v, '.2f')}" for n0, v in zip(curv["n0"], curv["c_n0_over_b"]))
+        out["light_curvature"] = (f"c N0/b = {pairs}", _verdict(curv["increasing"]))
+    g = _escape_group(an.get("c2-no-sliding"))
+    if g is not None:
+        (ml, sl), (md, sd) = _fraction(g, "light"), _fraction(g, "dark")
+        t_end = _get(an.get("c2-no-sliding"), "escape", "time_end")
+        ok = None if ml is None or md is None else (ml <= ALL_GONE and md <= ALL_GONE)
+        out["abl_sliding"] = (f"left at {t_end:.0f} s: light {_pm(ml, sl)}, dark {_pm(md, sd)}", _verdict(ok))
+    g = _escape_group(an.get("c2-no-rolling-friction"))
+    if g is not None:
+        sep = _get(g, "separation")
+        base = _get(c2, "separation", "max") if c2 is not None else None
+        if sep:
+            out["abl_rolling"] = (f"max separation {sep['max']:.2f} (baseline C2: {_num(base, '.2f')})",
+                                  _verdict(sep["max"] < SEPARATION_MIN))
+    return out
+
+
+QUANTITIES = (
+    ("c1_early", "C1 at 1 min: P(n) unlike the binomial (shuffle test)", "rejected: nearly segregated"),
+    ("c1_late", "C1 at 16 min: P(n) follows the binomial (shuffle test)", "yes: completely mixed"),
+    ("c2_b", "C2 fitted b [1/s] (fit to the mean; ± replica spread)", f"{PAPER['c2']['b']}"),
+    ("c2_c", "C2 fitted c [1/s]", f"{PAPER['c2']['c']}"),
+    ("c2_decays", "C2 fit decays (b - c N0 > 0)", "yes"),
+    ("c2_light_left", "C2 light left, N_l/N_l0 at the end", "≈ 0 (all l cross)"),
+    ("c2_dark_left", "C2 dark left, N_d/N_d0 at the end", f"most (≥ {DARK_MIN}; very few d cross)"),
+    ("c2_separation", "C2 separation N_d/N_d0 - N_l/N_l0", f"strong (≥ {SEPARATION_MIN})"),
+    ("light_b", "Light only: shared b [1/s]", f"{PAPER['c2-light']['b']}"),
+    ("light_c", "Light only: shared c [1/s]", f"{PAPER['c2-light']['c']}"),
+    ("light_curvature", "Light only: curvature grows with N0", "yes"),
+    ("abl_sliding", "Ablation (i) no sliding friction", "all spheres escape"),
+    ("abl_rolling", "Ablation (ii) mu_r = 0", "no high degree of segregation"),
+)
+
+
+def _protocol_lines(label: str, runs: Mapping[str, Path], analyses: Mapping[str, dict]) -> list[str]:
+    lines = [f"| {label} run | scenario / variant | replicas | spheres (slots) | simulated s | status | "
+             f"wall s | folder |", "|---|---|---|---|---|---|---|---|"]
+    for key in RUN_KEYS:
+        if key not in runs:
+            continue
+        path = Path(runs[key])
+        try:
+            man = json.loads((path / "manifest.json").read_text())
+        except (OSError, json.JSONDecodeError):
+            lines.append(f"| {key} | - | - | - | - | unreadable manifest | - | {path} |")
+            continue
+        groups = man.get("groups") or []
+        sizes = sorted({g.get("n0") for g in groups if isinstance(g, dict) and g.get("n0") is not None})
+        sph = f"{man.get('n_slots')}" + (f" (N0 = {', '.join(map(str, sizes))})" if sizes else "")
+        status = man.get("status", "?") + (f": {man['reason']}" if man.get("status") == "failed" and man.get("reason") else "")
+        lines.append(f"| {key} | {man.get('scenario')} / {man.get('variant') or '-'} | {man.get('replicas')} | "
+                     f"{sph} | {_num(man.get('seconds'), 'g')} | {status} | {_num(man.get('wall_seconds'), '.0f')} | "
+                     f"`{path}` |")
+    return lines
+
+
+def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mapping[str, str | Path] | None = None,
+                 calibration: Mapping | None = None, notes=(), failures: Mapping[str, str] | None = None) -> Path:
+    """Write ``out_dir/report.md`` from existing run folders; returns its path.
+
+    Args:
+        runs: key (:data:`RUN_KEYS`) -> run folder made with the paper's parameters.
+        calibrated_runs: the same with the calibrated parameter set, or None (column "not run").
+        calibration: ``{"name", "how", "overrides"}`` describing the calibrated set.
+        notes: lines printed under the title (e.g. what ``--quick`` shortened).
+        failures: key -> reason for runs that could not be made (listed, not silently dropped).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sets = [("paper parameters", dict(runs))]
+    if calibrated_runs:
+        name = (calibration or {}).get("name", "calibrated")
+        sets.append((f"calibrated: {name}", dict(calibrated_runs)))
+    analyses, errors = [], []
+    for label, rs in sets:
+        an = {}
+        for key, path in rs.items():
+            try:
+                an[key] = _analysis(path)
+            except (TaichiSegError, OSError, ValueError) as exc:
+                errors.append(f"{label} / {key}: analysis failed: {exc}")
+        analyses.append(an)
+    values = [_rows_for(an) for an in analyses]
+
+    lines = ["# Reproduction of Kondic et al., \"Segregation by friction\" (EPL 2003)", "",
+             f"Generated {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')} by `taichi-seg reproduce`."
+             " Times in seconds (the paper's time unit is not stated; seconds is the most plausible"
+             " reading, MODEL.md section 10).", ""]
+    lines += [f"- {n}" for n in notes]
+    if notes:
+        lines.append("")
+    header = "| quantity | paper | " + " | ".join(f"ours ({lab}) | verdict" for lab, _ in sets)
+    if len(sets) == 1:
+        header += " | ours (calibrated) | verdict"
+    lines += ["## Results", "", header + " |", "|" + "---|" * header.count("|")]
+    differ = []
+    for qid, text, paper in QUANTITIES:
+        cells = []
+        for (lab, _), vals in zip(sets, values):
+            v, verdict = vals.get(qid, ("not measured", "n/a"))
+            cells += [v, f"**{verdict}**" if verdict == "differ" else verdict]
+            if verdict == "differ":
+                differ.append(f"{text} ({lab}): paper {paper}, ours {v}.")
+        if len(sets) == 1:
+            cells += ["not run", "n/a"]
+        lines.append(f"| {text} | {paper} | " + " | ".join(cells) + " |")
+    lines += ["", "Verdicts: fitted b, c agree when within max(2 sigma, 25 %) of the paper (the paper "
+              "states no uncertainty); sigma is the replica spread, or the fit's standard error. C1 uses "
+              f"the colour-shuffle test ({SHUFFLE_PERMUTATIONS} permutations): binomial-consistent when p ≥ 0.05/R in "
+              "every replica, not binomial when p < 0.01. C2 bands: light left ≤ paper curve + 0.3, dark "
+              "left ≥ 0.8, separation ≥ 0.5 (MODEL.md section 10). Ablation (i): both species ≤ 0.05 left; "
+              "(ii): largest separation < 0.5. 'n/a': not measured or not applicable.", ""]
+    lines += ["## Where we differ from the paper", ""]
+    lines += [f"- {d}" for d in differ] or ["- Nowhere, by the rules above."]
+    for e in errors:
+        lines.append(f"- {e}")
+    for key, reason in (failures or {}).items():
+        lines.append(f"- run {key} could not be made: {reason}")
+    lines.append("")
+    if calibrated_runs:
+        cal = calibration or {}
+        lines += ["## Calibrated parameter set", "", f"Name: {cal.get('name', 'calibrated')}.",
+                  f"How it was found: {cal.get('how', 'not stated')}.", "",
+                  "Overrides (dotted keys, SI units): `" + json.dumps(cal.get("overrides", {}), sort_keys=True) + "`", ""]
+    else:
+        lines += ["## Calibrated parameter set", "", "None given (`--calibrated FILE`); only the paper's "
+                  "stated parameters were run.", ""]
+    lines += ["## Protocol actually run", ""]
+    for (lab, rs) in sets:
+        lines += _protocol_lines(lab, rs, {}) + [""]
+    lines += ["## Figures", ""]
+    for i, (lab, rs) in enumerate(sets):
+        fig = _ablation_figure(out_dir, f"ablations_{i}", rs)
+        if fig is not None:
+            lines.append(f"![{lab}: C2 baseline and ablations, N/N0]({fig.name})")
+    for (lab, rs), an in zip(sets, analyses):
+        for key in RUN_KEYS:
+            if key not in an:
+                continue
+            for fig in an[key].get("figures", []):
+                if fig.endswith(".png"):
+                    rel = _relative(Path(rs[key]) / fig, out_dir)
+                    lines.append(f"![{lab}: {key} ({fig})]({rel})")
+        lines.append("")
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def _ablation_figure(out_dir: Path, stem: str, runs: Mapping[str, Path]) -> Path | None:
+    """Baseline C2 and both ablations on the same axes (N/N0 against t); None without them."""
+    from .plots import new_figure, plot_ablations, save_figure
+    from .run import analyze_escape, load_run
+
+    curves = {}
+    for key in ("c2", "c2-no-sliding", "c2-no-rolling-friction"):
+        if key not in runs:
+            continue
+        try:
+            run = load_run(runs[key])
+        except TaichiSegError:
+            continue
+        if not run.has_hill:
+            continue
+        _, fits, _ = analyze_escape(run)
+        if fits:
+            curves[key] = next(iter(fits.values()))
+    if len(curves) < 2:
+        return None
+    fig, ax = new_figure(6, 4)
+    plot_ablations(curves, ax=ax)
+    return save_figure(fig, out_dir / f"fig_{stem}")[0]
+
+
+def _relative(target: Path, start: Path) -> str:
+    import os
+
+    try:
+        return os.path.relpath(target.resolve(), start.resolve())
+    except ValueError:  # different drives
+        return str(target)
+
+
+# ---- running the study ------------------------------------------------------------------------
+def load_calibration(path) -> dict:
+    """Read a calibration file: JSON ``{"name", "how", "overrides": {dotted key: value}}``.
+
+    A JSON object without "overrides" is taken as the overrides themselves.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise TaichiSegError(f"{path}: cannot read calibration ({exc})") from None
+    if not isinstance(data, dict):
+        raise TaichiSegError(f"{path}: calibration must be a JSON object")
+    if "overrides" not in data:
+        data = {"name": path.stem, "how": "not stated in the file", "overrides": data}
+    if not isinstance(data["overrides"], dict):
+        raise TaichiSegError(f"{path}: 'overrides' must be an object of dotted keys")
+    data.setdefault("name", path.stem)
+    data.setdefault("how", "not stated in the file")
+    return data
+
+
+def _describe(spec: RunSpec) -> str:
+    kw = ", ".join(f"{k}={v}" for k, v in spec.kwargs.items() if k != "overrides")
+    ov = spec.kwargs.get("overrides")
+    return f"{spec.key}: {spec.scenario}" + (f" / {spec.variant}" if spec.variant else "") + \
+        (f" ({kw})" if kw else " (scenario defaults)") + (f", overrides {ov}" if ov else "")
+
+
+def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable | None = None,
+              calibration: Mapping | None = None, progress: bool = False, log=print) -> Path:
+    """Run c1, c2, c2-light and both ablations, analyse them and write ``report.md``.
+
+    Args:
+        out_dir: folder for the runs (``paper/<key>``, ``calibrated/<key>``) and the report.
+        size: "full" (the paper's protocol), "quick" or "tiny" (:data:`PLANS`).
+        runner: callable with the keywords of ``taichi_seg.recording.run_scenario``
+            (``scenario, variant=, out=, arch=, progress=, overrides=, seconds=, replicas=, ...``)
+            returning the run folder; None imports that function.
+        calibration: ``{"name", "how", "overrides"}`` for the second column, or None. Its
+            ``hill.*`` overrides are not applied to C1 (a flat plate).
+    Returns:
+        Path of report.md.
+    """
+    if size not in PLANS:
+        raise TaichiSegError(f"unknown size {size!r} (choose from {', '.join(PLANS)})")
+    if runner is None:
+        runner = load_runner()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    notes = [f"Size: `{size}`" + {"full": " (the paper's protocol: the scenario files' defaults).",
+                                  "quick": " (shortened to fit ~15 min on 2 CPU cores; numbers are indicative "
+                                           "only, the paper's protocol is `--full`).",
+                                  "tiny": " (smoke test: the numbers mean nothing)."}[size],
+             f"Arch: `{arch}`."]
+    notes += [f"Run {_describe(s)}" for s in PLANS[size]]
+    sets = [("paper", {})] + ([("calibrated", dict(calibration.get("overrides", {})))] if calibration else [])
+    made: dict[str, dict[str, Path]] = {}
+    failures: dict[str, str] = {}
+    for label, cal_overrides in sets:
+        made[label] = {}
+        for spec in PLANS[size]:
+            kwargs = dict(spec.kwargs)
+            extra = {k: v for k, v in cal_overrides.items() if not (spec.key == "c1" and k.startswith("hill."))}
+            if extra:
+                kwargs["overrides"] = {**kwargs.get("overrides", {}), **extra}
+            folder = out_dir / label / spec.key
+            log(f"reproduce: {label} / {_describe(spec)}")
+            try:
+                path = runner(spec.scenario, variant=spec.variant, out=folder, arch=arch, progress=progress,
+                              **kwargs)
+            except TaichiSegError as exc:
+                failures[f"{label}/{spec.key}"] = str(exc)
+                path = folder if (folder / "manifest.json").exists() else None
+            if path is not None:
+                try:
+                    analyze_run(path)
+                    made[label][spec.key] = Path(path)
+                except TaichiSegError as exc:
+                    failures[f"{label}/{spec.key}"] = f"analysis failed: {exc}"
+    return write_report(out_dir, made["paper"], made.get("calibrated"), calibration, notes=notes,
+                        failures=failures)
+
+
+def load_runner() -> Callable:
+    """The scenario runner (``taichi_seg.recording.run_scenario``), imported on first use."""
+    try:
+        from ..recording import run_scenario
+    except ImportError as exc:
+        raise TaichiSegError(f"reproduce: scenario runner not available "
+                             f"(taichi_seg.recording.run_scenario: {exc})") from None
+    return run_scenario

@@ -1,0 +1,374 @@
+"""Analysis of one run folder: read manifest/timeseries/snapshots, write figures and analysis.json.
+
+A run folder (docs/CONTRACT.md) holds ``manifest.json``, ``timeseries.csv`` (one row per time and
+replica) and ``snapshots.npz``. What is analysed follows the plate:
+
+- a hill (``params.hill.height > 0``, C2 and its variants): escape curves per replica group
+  (``manifest.groups``, e.g. ``{"n0": 25}`` for the light-only runs) and species, their mean and
+  std, the EPL fit to the mean and to every replica, an exponential fit beside it, the fraction
+  left at the end and the separation N_d/N_d0 - N_l/N_l0; for several light-only groups also one
+  shared (b, c) as in the EPL's Fig. 4.
+- a flat plate (C1): neighbour-colour statistics of every snapshot (mixing index, chi-square),
+  and at three panel times (1, 6 and 16 min, or the same fractions of a shorter run) the
+  colour-shuffle test and the EPL Fig. 2 style panels.
+
+Figures are written as PNG and PDF next to the data; ``analysis.json`` holds every number (NaN
+written as null).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import TaichiSegError
+from .escape import PAPER, fit_ensemble, fit_escape_shared
+from .neighbours import NeighbourStats
+
+#: Version of the layout of analysis.json.
+ANALYSIS_VERSION = 1
+#: Times of the EPL's C1 panels [s] (Fig. 2: 1, 6, 16 min).
+C1_PANEL_TIMES = (60.0, 360.0, 960.0)
+#: Permutations of the colour-shuffle test at each panel.
+SHUFFLE_PERMUTATIONS = 199
+#: At most this many snapshots enter the mixing-index time series (evenly subsampled).
+MAX_MIXING_SNAPSHOTS = 120
+
+SPECIES_KEYS = ("light", "dark")
+
+
+@dataclass(frozen=True)
+class RunData:
+    """The contents of a run folder.
+
+    Attributes:
+        path: the folder; manifest: manifest.json as a dict.
+        time: (T,) [s] sample times of timeseries.csv.
+        series: column -> (R, T) float (NaN where a replica has no row at that time).
+        n_left: (R, T, 2) [spheres] light and dark counts left of the crest.
+    """
+
+    path: Path
+    manifest: dict
+    time: np.ndarray
+    series: dict
+    n_left: np.ndarray
+
+    @property
+    def n_replicas(self) -> int:
+        return int(self.n_left.shape[0])
+
+    @property
+    def params(self) -> dict:
+        return self.manifest.get("params", {})
+
+    @property
+    def box(self) -> tuple[float, float] | None:
+        box = self.manifest.get("box") or self.params.get("box")
+        if not box:
+            return None
+        return float(box["length"]), float(box["width"])
+
+    @property
+    def diameter(self) -> float | None:
+        d = self.params.get("spheres", {}).get("diameter")
+        return None if d is None else float(d)
+
+    @property
+    def has_hill(self) -> bool:
+        return float(self.params.get("hill", {}).get("height", 0.0) or 0.0) > 0.0
+
+    def snapshots(self):
+        """The npz arrays as a dict, or None when the run has no snapshots.npz."""
+        path = self.path / "snapshots.npz"
+        if not path.exists():
+            return None
+        with np.load(path) as npz:
+            return {k: npz[k] for k in npz.files}
+
+
+def read_timeseries(path) -> tuple[np.ndarray, dict]:
+    """timeseries.csv -> ((T,) times [s], {column: (R, T) float}); rows pivoted on (time, replica)."""
+    path = Path(path)
+    with open(path, newline="") as fh:
+        reader = csv.reader(fh)
+        try:
+            header = next(reader)
+        except StopIteration:
+            raise TaichiSegError(f"{path}: empty file") from None
+        rows = [r for r in reader if r]
+    for col in ("time", "replica", "n_left_smooth", "n_left_rough"):
+        if col not in header:
+            raise TaichiSegError(f"{path}: column {col!r} missing (have {', '.join(header)})")
+    if not rows:
+        raise TaichiSegError(f"{path}: no data rows")
+    data = np.array(rows, dtype=float)
+    t_col, r_col = header.index("time"), header.index("replica")
+    times = np.unique(data[:, t_col])
+    reps = data[:, r_col].astype(int)
+    n_rep = int(reps.max()) + 1
+    ti = np.searchsorted(times, data[:, t_col])
+    series = {}
+    for j, name in enumerate(header):
+        if name in ("time", "replica"):
+            continue
+        arr = np.full((n_rep, len(times)), np.nan)
+        arr[reps, ti] = data[:, j]
+        series[name] = arr
+    return times, series
+
+
+def load_run(run_dir) -> RunData:
+    """Read a run folder (raises TaichiSegError naming what is missing)."""
+    path = Path(run_dir)
+    if not path.is_dir():
+        raise TaichiSegError(f"{path}: not a run folder")
+    man_path = path / "manifest.json"
+    if not man_path.exists():
+        raise TaichiSegError(f"{path}: manifest.json missing")
+    try:
+        manifest = json.loads(man_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise TaichiSegError(f"{man_path}: invalid JSON ({exc})") from None
+    ts_path = path / "timeseries.csv"
+    if not ts_path.exists():
+        raise TaichiSegError(f"{path}: timeseries.csv missing")
+    time, series = read_timeseries(ts_path)
+    n_left = np.stack([series["n_left_smooth"], series["n_left_rough"]], axis=-1)
+    return RunData(path=path, manifest=manifest, time=time, series=series, n_left=n_left)
+
+
+# ---- helpers ------------------------------------------------------------------------------------
+def _jsonable(x):
+    """numpy -> plain Python, NaN/inf -> None (strict JSON)."""
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        x = float(x)
+        return x if math.isfinite(x) else None
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+def _group_replicas(manifest: dict, n_rep: int) -> list[tuple[dict, list[int]]]:
+    """[(label, replica indices)] in first-seen order; one group when the manifest has none."""
+    labels = manifest.get("groups") or [{}] * n_rep
+    if len(labels) != n_rep:
+        labels = [{}] * n_rep
+    out: dict[str, tuple[dict, list[int]]] = {}
+    for r, lab in enumerate(labels):
+        key = json.dumps(lab or {}, sort_keys=True)
+        out.setdefault(key, (lab or {}, []))[1].append(r)
+    return list(out.values())
+
+
+def _label_text(label: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in label.items()) or "all replicas"
+
+
+# ---- C2: escape ---------------------------------------------------------------------------------
+def analyze_escape(run: RunData):
+    """Escape analysis of a hill run.
+
+    Returns (json-ready dict, {group key: {species: EnsembleFit}}, SharedEscapeFit or None).
+    """
+    t = run.time
+    groups_out, fits = [], {}
+    for label, reps in _group_replicas(run.manifest, run.n_replicas):
+        per_species = {}
+        entry = {"label": label, "replicas": reps, "species": {}}
+        for s in (0, 1):
+            counts = run.n_left[reps, :, s]
+            if not np.any(np.nan_to_num(counts[:, 0]) > 0):
+                continue
+            ens = fit_ensemble(t, counts)
+            per_species[s] = ens
+            entry["species"][SPECIES_KEYS[s]] = ens.to_dict()
+        if 0 in per_species and 1 in per_species:
+            sep = _separation(per_species[0], per_species[1])
+            entry["separation"] = {"end": float(sep[-1]), "max": float(np.nanmax(sep)),
+                                   "time_of_max": float(t[int(np.nanargmax(sep))])}
+        groups_out.append(entry)
+        fits[json.dumps(label, sort_keys=True)] = per_species
+    out = {"time_end": float(t[-1]), "n_times": int(len(t)), "groups": groups_out}
+    # several light-only groups (different N0): one shared (b, c), the EPL's Fig. 4
+    light = [f[0] for f in fits.values() if 0 in f and 1 not in f]
+    shared = None
+    if len(light) >= 2:
+        try:
+            shared = fit_escape_shared([(e.time, e.mean, None) for e in light])
+            out["light_only_shared_fit"] = shared.to_dict()
+        except ValueError as exc:
+            out["light_only_shared_fit"] = {"error": str(exc)}
+        curv = [(e.n0, e.fit.curvature if e.fit is not None else np.nan) for e in light]
+        curv.sort()
+        out["light_only_curvature"] = {"n0": [c[0] for c in curv], "c_n0_over_b": [c[1] for c in curv],
+                                       "increasing": bool(np.all(np.diff([c[1] for c in curv]) > 0))}
+    return out, fits, shared
+
+
+def _separation(light, dark) -> np.ndarray:
+    """N_d/N_d0 - N_l/N_l0 of the ensemble means, (T,)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return dark.mean / dark.mean[0] - light.mean / light.mean[0]
+
+
+def _escape_figures(run: RunData, fits: dict, shared, formats) -> list[str]:
+    from .plots import new_figure, plot_escape_ensemble, plot_light_only, plot_paper_curve, save_figure
+
+    written = []
+    name = run.manifest.get("scenario", run.path.name)
+    light_only = {k: f for k, f in fits.items() if 0 in f and 1 not in f}
+    if len(light_only) >= 2:
+        groups = {f[0].n0: f[0] for f in light_only.values()}
+        fig, ax = new_figure(6, 4)
+        p = PAPER["c2-light"]
+        plot_light_only(groups, shared=shared, ax=ax, paper=(p["b"], p["c"]))
+        written += save_figure(fig, run.path / "fig_light_only", formats)
+    for i, (key, per_species) in enumerate(fits.items()):
+        if key in light_only and len(light_only) >= 2:
+            continue
+        fig, ax = new_figure(6, 4)
+        label = json.loads(key)
+        plot_escape_ensemble(per_species, ax=ax, title=f"{name} ({_label_text(label)}, "
+                                                        f"{len(next(iter(per_species.values())).counts)} replicas)")
+        if 0 in per_species:
+            p = PAPER["c2"] if 1 in per_species else PAPER["c2-light"]
+            plot_paper_curve(p["b"], p["c"], per_species[0].n0, float(run.time[-1]), ax=ax)
+        suffix = "" if len(fits) == 1 else f"_{i}"
+        written += save_figure(fig, run.path / f"fig_escape{suffix}", formats)
+    return [p.name for p in written]
+
+
+# ---- C1: mixing ---------------------------------------------------------------------------------
+def panel_times(available, targets=C1_PANEL_TIMES) -> tuple[list[int], bool]:
+    """Indices of the snapshots nearest the EPL's panel times, and whether they were scaled.
+
+    If the run is shorter than the last target, the targets are scaled by t_end / 960 s (a quick
+    run then shows 1/16, 6/16 and 16/16 of its length).
+    """
+    available = np.asarray(available, float)
+    t_end = available.max()
+    scaled = t_end < 0.98 * targets[-1]
+    want = np.array(targets) * (t_end / targets[-1] if scaled else 1.0)
+    idx = [int(np.argmin(np.abs(available - w))) for w in want]
+    return sorted(dict.fromkeys(idx)), bool(scaled)
+
+
+def analyze_mixing(run: RunData, k: int = 6, n_perm: int = SHUFFLE_PERMUTATIONS, seed: int = 0):
+    """Neighbour statistics of a flat-plate run's snapshots. Returns (json dict, panel list)."""
+    snaps = run.snapshots()
+    if snaps is None:
+        return {"error": "no snapshots.npz"}, []
+    times = np.asarray(snaps["time"], float)
+    pos_all, spc_all = snaps["position"], snaps["species"]
+    active = snaps.get("active")
+    box = run.box
+    n_s, n_rep = pos_all.shape[0], pos_all.shape[1]
+
+    def stats_at(i, r):
+        spc = spc_all[i, r].astype(int)
+        if active is not None:
+            spc = np.where(active[i, r], spc, -1)
+        return NeighbourStats(k).compute(pos_all[i, r], spc, box=box), spc
+
+    sel = np.unique(np.linspace(0, n_s - 1, min(n_s, MAX_MIXING_SNAPSHOTS)).round().astype(int))
+    mix = np.full((n_rep, len(sel)), np.nan)
+    pchi = np.full((n_rep, len(sel)), np.nan)
+    for j, i in enumerate(sel):
+        for r in range(n_rep):
+            try:
+                st, _ = stats_at(i, r)
+            except ValueError:
+                continue
+            mix[r, j], pchi[r, j] = st.mixing_index, st.p_value
+    idx, scaled = panel_times(times)
+    panels, panel_out = [], []
+    for i in idx:
+        entry = {"time": float(times[i]), "snapshot": int(i), "replicas": []}
+        for r in range(n_rep):
+            try:
+                st, spc = stats_at(i, r)
+            except ValueError as exc:
+                entry["replicas"].append({"replica": r, "error": str(exc)})
+                continue
+            sh = st.shuffle_test(n_perm=n_perm, seed=seed + r)
+            entry["replicas"].append({"replica": r, **st.to_dict(), "shuffle": sh.to_dict()})
+            if r == 0:
+                panels.append((float(times[i]), pos_all[i, r][spc >= 0], spc[spc >= 0], st))
+        ps = [e["shuffle"]["p_value"] for e in entry["replicas"] if "shuffle" in e]
+        entry["shuffle_p_min"] = float(min(ps)) if ps else None
+        entry["mixing_index_mean"] = float(np.mean([e["mixing_index"] for e in entry["replicas"]
+                                                    if "mixing_index" in e])) if ps else None
+        panel_out.append(entry)
+    out = {"k": k, "wall_margin": "auto (median k-th neighbour distance)",
+           "times": times[sel], "mixing_index": mix, "chi2_p_value": pchi,
+           "panels": panel_out, "panel_times_scaled": scaled,
+           "panel_targets": list(C1_PANEL_TIMES)}
+    return out, panels
+
+
+def _mixing_figures(run: RunData, out: dict, panels, formats) -> list[str]:
+    from .plots import new_figure, plot_c1_panels, plot_mixing_index, save_figure
+
+    written = []
+    if panels:
+        axes = plot_c1_panels(panels, box=run.box, diameter=run.diameter)
+        written += save_figure(axes[0, 0].figure, run.path / "fig_c1_panels", formats)
+    if len(out.get("times", [])):
+        fig, ax = new_figure(5.0, 3.2)
+        plot_mixing_index(out["times"], out["mixing_index"], ax=ax)
+        written += save_figure(fig, run.path / "fig_mixing_index", formats)
+    return [p.name for p in written]
+
+
+# ---- entry point --------------------------------------------------------------------------------
+def analyze_run(run_dir, k: int = 6, figures: bool = True, formats=("png", "pdf"),
+                n_perm: int = SHUFFLE_PERMUTATIONS) -> dict:
+    """Analyse a run folder; writes ``analysis.json`` and figures into it and returns the dict.
+
+    Args:
+        run_dir: the run folder (docs/CONTRACT.md layout).
+        k: neighbours per centre in the C1 statistics.
+        figures: also write the figures (PNG and PDF, ``formats``).
+        n_perm: permutations of the colour-shuffle test at the C1 panel times.
+    """
+    run = load_run(run_dir)
+    man = run.manifest
+    result = {
+        "analysis_version": ANALYSIS_VERSION, "run": run.path.name,
+        "scenario": man.get("scenario"), "variant": man.get("variant"),
+        "status": man.get("status"), "replicas": run.n_replicas, "n_slots": man.get("n_slots"),
+        "seconds": man.get("seconds"), "time_end": float(run.time[-1]),
+        "groups": man.get("groups"), "replica_params": man.get("replica_params"),
+        "kind": "escape" if run.has_hill else "mixing", "figures": [],
+    }
+    if run.has_hill:
+        esc, fits, shared = analyze_escape(run)
+        result["escape"] = esc
+        if figures:
+            result["figures"] += _escape_figures(run, fits, shared, formats)
+    else:
+        mixing, panels = analyze_mixing(run, k=k, n_perm=n_perm)
+        result["mixing"] = mixing
+        if figures:
+            result["figures"] += _mixing_figures(run, mixing, panels, formats)
+    result = _jsonable(result)
+    tmp = run.path / "analysis.json.tmp"
+    tmp.write_text(json.dumps(result, indent=1, allow_nan=False))
+    tmp.replace(run.path / "analysis.json")
+    return result
