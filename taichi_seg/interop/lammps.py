@@ -76,6 +76,10 @@ from . import formats
 DUMP_COLUMNS = formats.DUMP_COLUMNS
 
 
+#: |u| [m/s] below which a sphere counts as rolling when rolling is read off velocities (both codes).
+SLIP_TOLERANCE = 1.0e-4
+
+
 class LammpsError(TaichiSegError):
     """``lmp`` is missing, failed, or wrote output we cannot read."""
 
@@ -303,8 +307,12 @@ def deck(params: Params, n_steps: int, *, dump_every: int | None = None, thermo_
         f"thermo          {thermo_every}",
     ]
     if dump_every:
-        lines += [f"dump            d all custom {dump_every} {dump_file} " + " ".join(DUMP_COLUMNS),
-                  "dump_modify     d sort id format float %.17g"]
+        # frames at t = 0, dump_every, 2 dump_every, ... steps after the phase offset, not at
+        # multiples of dump_every in LAMMPS's step counter
+        n0, k = mp.phase_steps, int(dump_every)
+        lines += [f"variable        dnext equal {n0}+{k}*(floor((step-{n0})/{k})+1)",
+                  f"dump            d all custom {k} {dump_file} " + " ".join(DUMP_COLUMNS),
+                  "dump_modify     d sort id format float %.17g every v_dnext first yes"]
     lines.append(f"run             {int(n_steps)}")
     return "\n".join(lines) + "\n"
 
@@ -410,14 +418,14 @@ def parse_thermo(log: str) -> list[dict]:
 
 
 # ---- reading LAMMPS's state back into our frame ---------------------------------------------------
-def frame_to_plate(frame: dict, mp: LammpsMapping, slip_tolerance: float = 1.0e-3) -> dict:
+def frame_to_plate(frame: dict, mp: LammpsMapping, slip_tolerance: float = SLIP_TOLERANCE) -> dict:
     """One dump frame as our plate-frame arrays.
 
     Args:
         frame: from :func:`formats.read_lammps_dump` with DUMP_COLUMNS.
         mp: the mapping the deck was written with (drive phase, radius).
         slip_tolerance: |u| [m/s] below which a sphere counts as rolling. LAMMPS's floor contact is a
-            spring, so a rolling sphere's contact point oscillates by ~1e-5 m/s instead of u = 0.
+            spring, so a rolling sphere's contact point creeps by ~1e-5 m/s instead of u = 0.
 
     Returns:
         dict: ``time`` [s], ``step``, ``position`` (N, 2) [m], ``velocity`` (N, 2) [m/s] relative
@@ -439,7 +447,7 @@ def frame_to_plate(frame: dict, mp: LammpsMapping, slip_tolerance: float = 1.0e-
 
 def run_state(params: Params, position, species, velocity=None, angular_velocity=None, *, n_steps: int,
               dump_every: int, nprocs: int = 1, timeout: float = 600.0, mp: LammpsMapping | None = None,
-              slip_tolerance: float = 1.0e-3, keep: str | Path | None = None) -> tuple[list[dict], LammpsRun]:
+              slip_tolerance: float = SLIP_TOLERANCE, keep: str | Path | None = None) -> tuple[list[dict], LammpsRun]:
     """Run LAMMPS from a plate-frame state for ``n_steps``; frames every ``dump_every`` steps.
 
     Args are those of :func:`data_file_text` and :func:`deck`. Returns (plate-frame frames from
