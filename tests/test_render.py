@@ -255,11 +255,12 @@ def test_observer_films_snapshots_or_a_simulation(tmp_path, c2):
         def snapshot(self):
             return _snapshot(POS, SPECIES, time=0.5)
 
-    obs = MovieObserver.open(tmp_path / "live.gif", c2, fps=10, width=160, capacity=8)
+    obs = MovieObserver(tmp_path, c2, fps=10, fmt="gif", width=160, capacity=8)  # as recording.py calls it
     obs(_snapshot(POS, SPECIES))
     obs(FakeSim())
-    assert obs.close() == tmp_path / "live.gif"
-    assert len(_read_movie(tmp_path / "live.gif")) == 2
+    assert not (tmp_path / "movie.gif").exists()
+    assert obs.close() == tmp_path / "movie.gif"
+    assert len(_read_movie(tmp_path / "movie.gif")) == 2
 
 
 def test_render_command(tmp_path, capsys):

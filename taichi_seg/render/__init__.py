@@ -3,7 +3,7 @@
     from taichi_seg.render import Renderer, render_run, MovieObserver
     img = Renderer(params).render(snapshot, replica=0)          # (H, W, 3) uint8, y up
     render_run("recordings/c2-...", fmt="gif", width=480)       # RUN/movie.gif
-    observer = MovieObserver.open(run_dir / "movie.mp4", params, fps=25)
+    observer = MovieObserver(run_dir, params, fps=25)            # RUN/movie.mp4
     sim.run(10.0, callback=observer, every=1 / 25); observer.close()
 
 The default backend is a Taichi raster kernel (ti.cpu or ti.cuda, no display, no Vulkan); "ggui"

@@ -148,21 +148,41 @@ class MovieWriter:
 class MovieObserver:
     """Callable that renders a Snapshot (or a Simulation's current snapshot) into a movie.
 
-    ``observer(snapshot)`` or ``observer(sim)`` appends one frame of ``replica``. It only reads
-    what it is given (never changes the simulation). Call :meth:`close` at the end of the run.
+    ``MovieObserver(run_dir, params)`` films replica 0 into ``run_dir/movie.mp4`` (the call
+    ``taichi_seg.recording`` makes for ``taichi-seg run --movie``); ``observer(snapshot)`` or
+    ``observer(sim)`` appends one frame. It only reads what it is given, never changes the
+    simulation. :meth:`close` puts the movie in place; :meth:`abort` drops it.
+
+    Args:
+        run_dir: run folder the movie goes in (ignored when ``out`` or ``writer`` is given).
+        params: the run's Params (ignored when ``renderer`` is given).
+        fps: frames per second; pass ``1 / snapshot_every`` for real time.
+        fmt: "mp4", "gif" or "frames".
+        replica: which replica to film.
+        out: explicit output path.
+        renderer, writer: ready-made :class:`Renderer` and :class:`MovieWriter` to use instead.
+        style: RenderStyle options for the renderer built here.
     """
 
-    def __init__(self, renderer, writer: MovieWriter, replica: int = 0):
-        self.renderer, self.writer, self.replica = renderer, writer, int(replica)
-
-    @classmethod
-    def open(cls, path, params, fps: float = 25.0, fmt: str | None = None, replica: int = 0,
-             replica_params=None, capacity: int = 2048, backend: str = "taichi", **style) -> "MovieObserver":
-        """Build a Renderer for ``params`` and a MovieWriter for ``path`` in one go."""
+    def __init__(self, run_dir=None, params=None, *, fps: float = 25.0, fmt: str = "mp4", replica: int = 0,
+                 out=None, replica_params=None, renderer=None, writer: MovieWriter | None = None,
+                 capacity: int = 2048, backend: str = "taichi", **style):
         from .renderer import Renderer
 
-        renderer = Renderer(params, capacity=capacity, backend=backend, replica_params=replica_params, **style)
-        return cls(renderer, MovieWriter(path, fps, fmt), replica)
+        self.replica = int(replica)
+        if renderer is None:
+            if params is None:
+                raise TaichiSegError("MovieObserver needs params (or a renderer)")
+            renderer = Renderer(params, capacity=capacity, backend=backend, replica_params=replica_params, **style)
+        if writer is None:
+            if out is None and run_dir is None:
+                raise TaichiSegError("MovieObserver needs a run folder or an output path")
+            writer = MovieWriter(Path(out) if out else default_output(run_dir, fmt, self.replica), fps, fmt)
+        self.renderer, self.writer = renderer, writer
+
+    @property
+    def path(self) -> Path:
+        return self.writer.path
 
     def __call__(self, data) -> None:
         snapshot = data.snapshot() if callable(getattr(data, "snapshot", None)) else data
