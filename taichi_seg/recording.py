@@ -21,6 +21,7 @@ uninterrupted one (bit-identical on the CPU in the engine's serial mode).
 
 from __future__ import annotations
 
+import bisect
 import csv
 import io
 import json
@@ -273,36 +274,46 @@ def snapshot_record(snap: Snapshot) -> dict:
 
 @dataclass
 class Schedule:
-    """The events of a run on whole time steps: samples, snapshots, movie frames, the end."""
+    """The events of a run on whole time steps: samples, snapshots, movie frames, the end.
+
+    Event k of an interval T falls on step ``round(k T / dt)``, the step nearest its nominal time,
+    so the last sample of a run whose length is a multiple of T is the end itself.
+    """
 
     total: int  #: steps of the driven run
-    sample_stride: int  #: steps between timeseries samples
-    snapshot_steps: frozenset  #: steps of requested snapshots (with 0 and the end)
-    frame_stride: int  #: steps between movie frames (0: none)
+    samples: frozenset  #: steps of the timeseries samples (with 0 and the end)
+    snapshots: frozenset  #: steps of requested snapshots and movie frames (with 0 and the end)
+    frames: frozenset  #: steps of movie frames
+    events: tuple  #: every event step after 0, sorted
+
+    @staticmethod
+    def _every(interval: float, seconds: float, dt: float, total: int) -> set:
+        if interval <= 0:
+            return set()
+        count = int(math.floor(seconds / interval + 1e-9))
+        return {min(total, int(round(k * interval / dt))) for k in range(count + 1)}
 
     @classmethod
     def of(cls, plan: RunPlan, dt: float) -> "Schedule":
         total = max(1, int(round(plan.seconds / dt)))
-        steps = {0, total} | {min(total, int(round(t / dt))) for t in plan.snapshot_times}
-        frame = int(round(plan.snapshot_every / dt)) if plan.snapshot_every > 0 else 0
-        return cls(total, max(1, int(round(plan.sample_every / dt))), frozenset(steps), max(frame, 0))
+        samples = cls._every(plan.sample_every, plan.seconds, dt, total) | {0, total}
+        frames = cls._every(plan.snapshot_every, plan.seconds, dt, total)
+        snapshots = {0, total} | {min(total, int(round(t / dt))) for t in plan.snapshot_times} | frames
+        events = tuple(sorted((samples | snapshots) - {0}))
+        return cls(total, frozenset(samples), frozenset(snapshots), frozenset(frames), events)
 
     def is_sample(self, step: int) -> bool:
-        return step % self.sample_stride == 0 or step == self.total
+        return step in self.samples
 
     def is_frame(self, step: int) -> bool:
-        return self.frame_stride > 0 and step % self.frame_stride == 0
+        return step in self.frames
 
     def is_snapshot(self, step: int) -> bool:
-        return step in self.snapshot_steps or self.is_frame(step)
+        return step in self.snapshots
 
     def next_event(self, step: int) -> int:
         """The first event step after ``step``."""
-        candidates = [self.total, (step // self.sample_stride + 1) * self.sample_stride]
-        if self.frame_stride:
-            candidates.append((step // self.frame_stride + 1) * self.frame_stride)
-        candidates += [s for s in self.snapshot_steps if s > step]
-        return min(c for c in candidates if c > step)
+        return self.events[bisect.bisect_right(self.events, step)]
 
 
 # ---- progress -------------------------------------------------------------------------------------

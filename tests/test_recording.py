@@ -1,0 +1,141 @@
+"""Run folders: manifest contents, records that agree with the snapshots, failures, atomic files.
+
+Runs are tiny (a few spheres, ~0.1 s) on the CPU with one thread; each costs two kernel compiles.
+"""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from taichi_seg.errors import SimulationError, TaichiSegError
+from taichi_seg.params import load_params
+from taichi_seg.recording import (MANIFEST, SNAPSHOTS, TIMESERIES, TIMESERIES_COLUMNS, RunFolder, Schedule,
+                                  atomic_write_text, run_scenario)
+from taichi_seg.scenarios import resolve
+
+pytest.importorskip("taichi")
+
+#: Keys docs/CONTRACT.md promises in every manifest.
+CONTRACT_KEYS = {"scenario", "variant", "params", "replica_params", "groups", "seeds", "replicas", "n_slots", "arch",
+                 "precision", "versions", "git_revision", "start_time", "end_time", "wall_seconds", "seconds",
+                 "status", "reason", "crest_x", "box", "command"}
+
+TINY = dict(seconds=0.1, sample_every=0.01, snapshot_times=[0.05], snapshot_every=0.02, equilibration=0.01,
+            arch="cpu", threads=1, checkpoint_every=0)
+
+
+@pytest.fixture(scope="module")
+def spread_run(tmp_path_factory):
+    """C2 with 6 + 6 spheres spread over the whole plate (both sides of the crest), 2 replicas."""
+    root = tmp_path_factory.mktemp("rec")
+    (root / "spread.toml").write_text('extends = "c2"\ndescription = "c2 over the whole plate"\n'
+                                      '[start]\nx = [0.0, 1.0]\nfill = "random"\n')
+    path = run_scenario(root / "spread.toml", n_smooth=6, n_rough=6, replicas=2, seed=3,
+                        overrides={"drive.amplitude": 0.03}, out=root / "run", command=["test"], **TINY)
+    return path
+
+
+def test_manifest_contents(spread_run):
+    m = json.loads((spread_run / MANIFEST).read_text())
+    assert CONTRACT_KEYS <= set(m)
+    assert (m["scenario"], m["variant"], m["status"], m["reason"]) == ("spread", None, "completed", None)
+    assert m["seeds"] == [3, 4] and m["replicas"] == 2 and m["n_slots"] == 12
+    assert m["replica_params"] == [{}, {}] and m["groups"] == [{}, {}]
+    p = load_params("c2", {"drive.amplitude": 0.03})
+    assert m["params"] == json.loads(json.dumps(p.to_dict()))
+    assert m["crest_x"] == pytest.approx(p.crest_x) and m["box"] == {"length": 0.2873, "width": 0.1123}
+    assert (m["arch"], m["precision"], m["mode"], m["threads"]) == ("cpu", "f64", "serial", 1)
+    assert set(m["versions"]) == {"taichi", "numpy", "python", "taichi_seg"}
+    assert m["seconds"] == 0.1 and m["wall_seconds"] > 0 and m["end_time"] and m["command"] == ["test"]
+    assert m["equilibration"]["max_overlap_after"][0] < p.numerics.max_overlap
+    assert not list(spread_run.rglob("*.tmp"))
+
+
+def test_counts_equal_recount_from_snapshots(spread_run):
+    with open(spread_run / TIMESERIES, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0]) == TIMESERIES_COLUMNS
+    times = sorted({float(r["time"]) for r in rows})
+    assert len(times) == 11 and len(rows) == 22  # t = 0, 0.01, ..., 0.1 for 2 replicas
+    z = np.load(spread_run / SNAPSHOTS)
+    assert list(z["time"]) == pytest.approx([0.0, 0.02, 0.04, 0.05, 0.06, 0.08, 0.1], abs=1e-5)
+    crest = json.loads((spread_run / MANIFEST).read_text())["crest_x"]
+    both_sides = False
+    for k, t in enumerate(z["time"]):
+        x, sp = z["position"][k][..., 0], z["species"][k]
+        for r in range(2):
+            row = next(row for row in rows if float(row["time"]) == t and int(row["replica"]) == r)
+            smooth = int(np.sum((x[r] < crest) & (sp[r] == 0)))
+            rough = int(np.sum((x[r] < crest) & (sp[r] == 1)))
+            assert (int(row["n_left_smooth"]), int(row["n_left_rough"])) == (smooth, rough)
+            both_sides |= 0 < smooth + rough < 12
+    assert both_sides  # the recount is not trivially "everything on the left"
+
+
+def test_c2_light_groups_recorded(tmp_path):
+    path = run_scenario("c2-light", groups=[2, 3], replicas=2, out=tmp_path / "light", **TINY)
+    m = json.loads((path / MANIFEST).read_text())
+    assert [g["n0"] for g in m["groups"]] == [2, 2, 3, 3] and m["n_slots"] == 3 and m["seeds"] == [0, 1, 2, 3]
+    z = np.load(path / SNAPSHOTS)
+    assert list((z["species"][0] == 0).sum(axis=1)) == [2, 2, 3, 3]
+    assert list(z["active"][0].sum(axis=1)) == [2, 2, 3, 3]
+
+
+def test_failed_run_is_marked_with_reason(tmp_path):
+    with pytest.raises(SimulationError, match="marked failed"):
+        run_scenario("c2", n_smooth=20, n_rough=20, replicas=1, out=tmp_path / "bad",
+                     overrides={"numerics.max_overlap": 1e-9, "drive.amplitude": 0.05}, **{**TINY, "equilibration": 0})
+    m = json.loads((tmp_path / "bad" / MANIFEST).read_text())
+    assert m["status"] == "failed" and "overlap" in m["reason"]
+    assert (tmp_path / "bad" / TIMESERIES).exists()  # the rows before the failure are kept
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"scenario": "c9"}, "unknown scenario"),
+    ({"variant": "nope"}, "no variant"),
+    ({"overrides": {"drive.amplitudee": 1.0}}, "unknown parameter"),
+    ({"overrides": {"drive.amplitude": -1.0}}, "drive.amplitude"),
+    ({"n_smooth": 4000}, "do not fit"),
+    ({"seconds": -1.0}, "seconds"),
+    ({"arch": "tpu"}, "unknown arch"),
+    ({"checkpoint_every": -1}, "checkpoint-every"),
+])
+def test_bad_inputs_leave_no_folder(tmp_path, kwargs, message):
+    kwargs = {"scenario": "c2", **kwargs}
+    with pytest.raises(TaichiSegError, match=message):
+        run_scenario(kwargs.pop("scenario"), out=tmp_path / "x", base=tmp_path / "rec", **kwargs)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unwritable_folder_is_one_clean_error(tmp_path):
+    (tmp_path / "file").write_text("")
+    with pytest.raises(TaichiSegError, match="cannot create run folder"):
+        run_scenario("c2", out=tmp_path / "file" / "run")
+    with pytest.raises(TaichiSegError, match="not empty"):
+        run_scenario("c2", out=tmp_path)
+    assert [p.name for p in tmp_path.iterdir()] == ["file"]
+
+
+def test_atomic_write_and_open(tmp_path):
+    atomic_write_text(tmp_path / "a.txt", "one")
+    atomic_write_text(tmp_path / "a.txt", "two")
+    assert (tmp_path / "a.txt").read_text() == "two" and [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+    with pytest.raises(TaichiSegError, match="not a run folder"):
+        RunFolder.open(tmp_path)
+    (tmp_path / MANIFEST).write_text("{")
+    with pytest.raises(TaichiSegError, match="unreadable manifest"):
+        RunFolder.open(tmp_path)
+
+
+def test_schedule_puts_events_on_whole_steps():
+    plan = resolve("c2", seconds=1.0, snapshot_times=[0.25, 5.0], snapshot_every=0.5, sample_every=0.1)
+    s = Schedule.of(plan, 0.001)
+    assert s.total == 1000 and len(s.samples) == 11 and s.snapshots == {0, 250, 500, 1000}
+    events, step = [], 0
+    while step < s.total:
+        step = s.next_event(step)
+        events.append(step)
+    assert events == [100, 200, 250, 300, 400, 500, 600, 700, 800, 900, 1000]
+    assert [e for e in events if s.is_snapshot(e)] == [250, 500, 1000]

@@ -1,0 +1,163 @@
+"""Scenarios: TOML loading, the numpy initial-state builders, and the protocol on the engine.
+
+The builders are checked without Taichi (lattice fits without overlaps, C1 segregated, C2 mixed,
+per-replica seeds); one small C1 equilibration on the engine checks overlaps stay below the guard.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from taichi_seg.errors import ConfigError
+from taichi_seg.params import ABSENT, GRAVITY, ROUGH, SMOOTH
+from taichi_seg.scenarios import load_scenario, list_scenarios, resolve, shipped_scenarios
+from taichi_seg.scenarios.builders import (assign_species, initial_state, lattice_sites, max_overlap,
+                                           triangular_lattice)
+from taichi_seg.scenarios.protocol import equilibration_params
+
+#: A C1 with a tenth of the area (L/5 x W/2); 95 + 95 spheres cover 76 % (200 would be 80 %, but
+#: the engine's constructor lays its own default lattice first and that holds only 195 here).
+SMALL_C1 = {"box.length": 0.2873 / 5, "box.width": 0.1123 / 2}
+
+
+def test_shipped_scenarios_load():
+    assert {"c1", "c2", "c2-light"} <= set(shipped_scenarios())
+    c1, c2, light = (load_scenario(n) for n in ("c1", "c2", "c2-light"))
+    assert (c1.n_smooth, c1.n_rough, c1.arrangement, c1.seconds) == (1000, 1000, "segregated", 960.0)
+    assert c1.snapshot_times == (60.0, 360.0, 960.0)
+    assert (c2.n_smooth, c2.n_rough, c2.arrangement, c2.replicas, c2.seconds) == (50, 50, "mixed", 4, 600.0)
+    assert set(c2.variants) == {"no-sliding", "no-rolling-friction"}
+    assert c2.variants["no-sliding"].overrides == {"substrate.sliding": False}
+    assert [g.n_smooth for g in light.groups] == [25, 50, 75, 100]
+    assert all(g.n_rough == 0 for g in light.groups)
+    assert light.config == "c2" and light.variants.keys() == c2.variants.keys()  # inherited via extends
+    names = [n for n, _, _ in list_scenarios()]
+    assert names == shipped_scenarios()
+
+
+def test_c1_fills_80_percent_without_overlap():
+    plan = resolve("c1")
+    params = plan.params()
+    d = params.spheres.diameter
+    cover = 2000 * math.pi * d * d / 4 / (params.box.length * params.box.width)
+    assert 0.79 < cover < 0.81
+    start = initial_state(plan, params)
+    assert start.spacing[0] == pytest.approx(1.05)
+    assert start.active.sum() == 2000
+    assert max_overlap(start.position, start.active, params)[0] == 0.0
+    # rms speed 0.25 sqrt(g d), no net drift
+    v = start.velocity[0]
+    assert math.sqrt(np.mean(np.sum(v * v, axis=1))) == pytest.approx(0.25 * math.sqrt(GRAVITY * d), rel=1e-12)
+    assert np.allclose(v.mean(axis=0), 0.0, atol=1e-15)
+
+
+def test_lattice_spacing_and_fit():
+    d = 1.0
+    sites = triangular_lattice((0.0, 10.0), (0.0, 10.0), 1.05, d)
+    dist = np.linalg.norm(sites[:, None] - sites[None], axis=2) + np.eye(len(sites)) * 99
+    assert dist.min() == pytest.approx(1.05)
+    assert sites.min() >= 0.5 * d and sites.max() <= 10.0 - 0.5 * d
+    plan = resolve("c2")
+    params = plan.params()
+    # too many spheres for 1.05 d: the builder shrinks the spacing, never below 1.01 d
+    n = len(lattice_sites(params, (0, 0.5), (0, 1), 1.05, 0)[0])
+    _, s = lattice_sites(params, (0, 0.5), (0, 1), 1.05, n + 20)
+    assert 1.01 <= s < 1.05
+    with pytest.raises(ConfigError, match="do not fit"):
+        resolve("c2", n_smooth=3000, n_rough=3000)
+
+
+def test_c1_species_segregated_after_any_positions():
+    plan = resolve("c1", overrides=SMALL_C1, n_smooth=100, n_rough=100, replicas=2)
+    params = plan.params()
+    start = initial_state(plan, params)
+    rng = np.random.default_rng(5)
+    moved = start.position + rng.normal(scale=1e-4, size=start.position.shape)  # stands in for equilibration
+    species = assign_species(plan, moved, start.active)
+    for r in range(2):
+        x = moved[r, :, 0]
+        assert (species[r] == SMOOTH).sum() == 100 and (species[r] == ROUGH).sum() == 100
+        assert x[species[r] == ROUGH].max() <= x[species[r] == SMOOTH].min()  # rough left, smooth right
+
+
+def test_c2_mixed_on_the_left_and_seeds_per_replica():
+    plan = resolve("c2", replicas=3, seed=7)
+    params = plan.params()
+    assert plan.seeds == (7, 8, 9)
+    start = initial_state(plan, params)
+    assert np.all(start.position[..., 0] < params.crest_x)
+    species = assign_species(plan, start.position, start.active)
+    assert np.all((species == SMOOTH).sum(axis=1) == 50) and np.all((species == ROUGH).sum(axis=1) == 50)
+    assert not np.array_equal(species[0], species[1])
+    # replica r's start depends on its seed only, not on how many replicas run beside it
+    alone = resolve("c2", replicas=1, seed=8)
+    s1 = initial_state(alone, params)
+    assert np.array_equal(s1.position[0], start.position[1]) and np.array_equal(s1.velocity[0], start.velocity[1])
+    assert np.array_equal(assign_species(alone, s1.position, s1.active)[0], species[1])
+
+
+def test_c2_light_groups_leave_empty_slots():
+    plan = resolve("c2-light", replicas=2)
+    assert plan.n_replicas == 8 and plan.n_slots == 100
+    assert [g["n0"] for g in plan.group_labels] == [25, 25, 50, 50, 75, 75, 100, 100]
+    params = plan.params()
+    start = initial_state(plan, params)
+    species = assign_species(plan, start.position, start.active)
+    assert list((species == SMOOTH).sum(axis=1)) == [25, 25, 50, 50, 75, 75, 100, 100]
+    assert np.all((species == ROUGH).sum(axis=1) == 0)
+    assert (species[0] == ABSENT).sum() == 75
+    small = resolve("c2-light", groups=[3, 4], replicas=1)
+    assert [g.n_smooth for g in small.groups] == [3, 4] and small.n_slots == 4
+
+
+def test_user_scenario_file(tmp_path):
+    (tmp_path / "mine.toml").write_text(
+        'extends = "c2"\ndescription = "mine"\nseconds = 5.0\n[spheres]\nn_smooth = 7\nn_rough = 3\n'
+        '[overrides]\n"drive.amplitude" = 0.02\n[variants.wet]\ndescription = "e lower"\n'
+        'overrides = { "contact.restitution" = 0.5 }\n')
+    sc = load_scenario(tmp_path / "mine.toml")
+    assert (sc.name, sc.seconds, sc.n_smooth, sc.n_rough) == ("mine", 5.0, 7, 3)
+    plan = resolve(sc, variant="wet", overrides={"drive.frequency": 2.0})
+    p = plan.params()
+    assert (p.drive.amplitude, p.contact.restitution, p.drive.frequency, p.hill.height) == (0.02, 0.5, 2.0, 0.0022)
+    (tmp_path / "bad.toml").write_text('config = "c2"\nsecnds = 5\n')
+    with pytest.raises(ConfigError, match="unknown key 'secnds'"):
+        load_scenario(tmp_path / "bad.toml")
+    with pytest.raises(ConfigError, match="no such file"):
+        load_scenario(tmp_path / "missing.toml")
+
+
+def test_equilibration_is_frictionless_and_undriven():
+    p = resolve("c2", variant="no-sliding").params()
+    q = equilibration_params(p)
+    assert q.drive.amplitude == 0.0 and q.substrate.sliding
+    assert all(getattr(s, k) == 0.0 for s in q.species for k in ("mu_s", "mu_k", "mu_r"))
+    assert q.hill.height == p.hill.height  # the slope stays on
+
+
+def test_c1_overlaps_below_guard_after_equilibration():
+    """A tenth of C1 (190 spheres, 76 % cover) settles 0.3 s on the engine without tripping the guard."""
+    pytest.importorskip("taichi")
+    from taichi_seg.scenarios.protocol import prepare
+
+    plan = resolve("c1", overrides=SMALL_C1, n_smooth=95, n_rough=95, equilibration=0.3)
+    params = plan.params()
+    prepared = prepare(plan, params, arch="cpu", threads=1)
+    snap = prepared.simulation.snapshot()
+    guard = params.numerics.max_overlap
+    assert prepared.overlap_after_equilibration[0] < guard
+    assert max_overlap(snap.position, snap.active, params)[0] < guard
+    x, sp = snap.position[0, :, 0], snap.species[0]
+    assert x[sp == ROUGH].max() <= x[sp == SMOOTH].min()
+    assert np.all(snap.angular_velocity == 0.0) and snap.time == 0.0
+
+
+@pytest.mark.slow
+def test_full_c1_equilibration_overlaps_below_guard():
+    from taichi_seg.scenarios.protocol import prepare
+
+    plan = resolve("c1")
+    params = plan.params()
+    prepared = prepare(plan, params, arch="cpu")
+    assert prepared.overlap_after_equilibration[0] < params.numerics.max_overlap
