@@ -344,7 +344,10 @@ def mpi_prefix(nprocs: int) -> list[str]:
     mpirun = mpirun_executable()
     if mpirun is None:
         raise LammpsError("mpirun not found: install Open MPI (a dependency of Debian's lammps package)")
-    prefix = [mpirun, "-np", str(nprocs), "--oversubscribe", "--bind-to", "none"]
+    # yield when idle: on a shared machine busy-polling ranks steal each other's cores
+    prefix = [mpirun, "-np", str(nprocs), "--bind-to", "none", "--mca", "mpi_yield_when_idle", "1"]
+    if nprocs > (os.cpu_count() or 1):
+        prefix.append("--oversubscribe")
     if os.geteuid() == 0:
         prefix.insert(1, "--allow-run-as-root")
     return prefix
