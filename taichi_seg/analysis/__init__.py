@@ -13,7 +13,8 @@ numpy/scipy/matplotlib only; nothing here imports Taichi, so it runs on any mach
 """
 
 from .escape import (PAPER, EnsembleFit, EscapeFit, ExponentialFit, SharedEscapeFit, ensemble_mean,
-                     escape_curve, fit_ensemble, fit_escape, fit_escape_shared, fit_exponential)
+                     escape_curve, fit_curvature, fit_ensemble, fit_escape, fit_escape_shared,
+                     fit_exponential)
 from .neighbours import NeighbourStats, ShuffleResult, binomial_reference
 
 
@@ -33,6 +34,6 @@ def __getattr__(name):
 __all__ = [
     "PAPER", "EnsembleFit", "EscapeFit", "ExponentialFit", "NeighbourStats", "SharedEscapeFit",
     "ShuffleResult", "analyze_run", "binomial_reference", "ensemble_mean", "escape_curve",
-    "fit_ensemble", "fit_escape", "fit_escape_shared", "fit_exponential", "load_run", "reproduce",
+    "fit_curvature", "fit_ensemble", "fit_escape", "fit_escape_shared", "fit_exponential", "load_run", "reproduce",
     "write_report",
 ]

@@ -345,6 +345,22 @@ def fit_escape_shared(curves) -> SharedEscapeFit:
         message=str(best.message))
 
 
+def fit_curvature(t, n, n0: float, b: float) -> tuple[float, float]:
+    """Curvature c N0 / b = 1 - a0 / b of one curve with b held fixed (e.g. a shared fit's).
+
+    Only the initial rate a0 = b - c N0 is fitted, so the estimate rests on the early decay and
+    stays stable for small N0, where a free (b, c) fit is poorly conditioned. Returns
+    (curvature, standard error).
+    """
+    t, n, n0 = _prepare(t, n, n0)
+    if n0 is None or not n0 > 0 or not b > 0:
+        raise ValueError("fit_curvature needs N0 > 0 and b > 0")
+    res = optimize.least_squares(
+        lambda x: np.nan_to_num(_curve_a0(t, b, x[0], n0) - n, nan=1e6), [0.5 * b], x_scale="jac")
+    cov = _errors(res, len(t))
+    return float(1.0 - res.x[0] / b), float(np.sqrt(cov[0, 0]) / b)
+
+
 # ---- ensembles of replicas ----------------------------------------------------------------------
 def ensemble_mean(n) -> tuple[np.ndarray, np.ndarray]:
     """Mean and sample standard deviation (ddof = 1, as for the EPL's 4 runs) over replicas.

@@ -8,7 +8,7 @@ many large n, an anti-segregated one too many small n.
 
 Walls. A centre close to a wall has part of its k-neighbour disc cut off, so its neighbours lie on
 one side and further away; near a wall that one species prefers this biases n. We therefore use
-as centres only spheres whose distance to every side of the box is at least ``wall_margin``, and
+as centres only spheres whose distance to every side of the box exceeds ``wall_margin``, and
 still count every sphere as a possible neighbour. With ``wall_margin="auto"`` the margin is the
 median distance from a sphere to its k-th nearest neighbour (about 1.1 d for a dense layer), so a
 centre's neighbour disc fits inside the box. Without ``box`` the bounding box of the spheres is
@@ -63,9 +63,7 @@ def pooled_chi_square(observed: np.ndarray, expected: np.ndarray,
     edges = _pooled_edges(expected, min_expected)
     obs = np.add.reduceat(observed, edges)
     exp = np.add.reduceat(expected, edges)
-    keep = exp > 0
-    if np.any(obs[~keep] > 0):  # an observation where the reference says impossible
-        return float("inf"), max(int(keep.sum()) - 1, 1)
+    keep = exp > 0  # only an all-zero reference leaves an empty bin
     obs, exp = obs[keep], exp[keep]
     return float(np.sum((obs - exp) ** 2 / exp)), max(len(exp) - 1, 0)
 
@@ -123,7 +121,7 @@ class NeighbourStats:
 
     Args:
         k: number of nearest neighbours per centre.
-        wall_margin: [m] minimum distance of a centre from every side of the box; ``"auto"`` (the
+        wall_margin: [m] a centre must be further than this from every side of the box; ``"auto"`` (the
             median k-th-neighbour distance), or a number (0 uses every sphere as a centre).
     """
 
@@ -182,9 +180,9 @@ class NeighbourStats:
             lo, hi = np.zeros(2), np.asarray(box, float)[:2]
         margin = float(np.median(distance[:, -1])) if self.wall_margin == "auto" else float(self.wall_margin)
         to_wall = np.minimum(pos - lo, hi - pos).min(axis=1)
-        centre = to_wall >= margin * (1 - 1e-9)
+        centre = to_wall > margin * (1 + 1e-9)  # strictly: a disc touching the wall is cut
         if not centre.any():
-            raise ValueError(f"no sphere is at least wall_margin = {margin:g} from the box sides")
+            raise ValueError(f"no sphere is further than wall_margin = {margin:g} from the box sides")
 
         self._position, self._species = pos, spc
         self._index, self._distance = index, distance
@@ -224,7 +222,7 @@ class NeighbourStats:
 
     @property
     def centre_mask(self) -> np.ndarray:
-        """(M,) bool over the valid spheres: used as a centre (far enough from the walls)."""
+        """(M,) bool over the valid spheres: used as a centre (further than the margin from the walls)."""
         self._require()
         return self._centre
 

@@ -206,7 +206,7 @@ def _rows_for(an: Mapping[str, dict]) -> dict[str, tuple[str, str]]:
     curv = _get(light_run, "light_only_curvature")
     if curv:
         pairs = ", ".join(f"{n0:g}: {_num(v, '.2f')}" for n0, v in zip(curv["n0"], curv["c_n0_over_b"]))
-        out["light_curvature"] = (f"c N0/b = {pairs}", _verdict(curv["increasing"]))
+        out["light_curvature"] = (f"c N0/b (b fixed at the shared fit) = {pairs}", _verdict(curv["increasing"]))
     g = _escape_group(an.get("c2-no-sliding"))
     if g is not None:
         (ml, sl), (md, sd) = _fraction(g, "light"), _fraction(g, "dark")
@@ -419,7 +419,8 @@ def _describe(spec: RunSpec) -> str:
 
 
 def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable | None = None,
-              calibration: Mapping | None = None, progress: bool = False, log=print) -> Path:
+              calibration: Mapping | None = None, progress: bool = False, log=print,
+              formats=("png", "pdf")) -> Path:
     """Run c1, c2, c2-light and both ablations, analyse them and write ``report.md``.
 
     Args:
@@ -430,6 +431,7 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
             returning the run folder; None imports that function.
         calibration: ``{"name", "how", "overrides"}`` for the second column, or None. Its
             ``hill.*`` overrides are not applied to C1 (a flat plate).
+        formats: figure formats written by the analyses.
     Returns:
         Path of report.md.
     """
@@ -465,7 +467,7 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
                 path = folder if (folder / "manifest.json").exists() else None
             if path is not None:
                 try:
-                    analyze_run(path)
+                    analyze_run(path, formats=formats)
                     made[label][spec.key] = Path(path)
                 except TaichiSegError as exc:
                     failures[f"{label}/{spec.key}"] = f"analysis failed: {exc}"

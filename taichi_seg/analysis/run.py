@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import TaichiSegError
-from .escape import PAPER, fit_ensemble, fit_escape_shared
+from .escape import PAPER, fit_curvature, fit_ensemble, fit_escape_shared
 from .neighbours import NeighbourStats
 
 #: Version of the layout of analysis.json.
@@ -214,10 +214,18 @@ def analyze_escape(run: RunData):
             out["light_only_shared_fit"] = shared.to_dict()
         except ValueError as exc:
             out["light_only_shared_fit"] = {"error": str(exc)}
-        curv = [(e.n0, e.fit.curvature if e.fit is not None else np.nan) for e in light]
-        curv.sort()
-        out["light_only_curvature"] = {"n0": [c[0] for c in curv], "c_n0_over_b": [c[1] for c in curv],
-                                       "increasing": bool(np.all(np.diff([c[1] for c in curv]) > 0))}
+        # curvature c N0/b per N0 with b held at the shared value (EPL: grows with N)
+        curv = []
+        for e in sorted(light, key=lambda e: e.n0):
+            try:
+                curv.append((e.n0, *fit_curvature(e.time, e.mean, e.n0, shared.b)))
+            except (ValueError, AttributeError):
+                curv.append((e.n0, np.nan, np.nan))
+        values = [c[1] for c in curv]
+        out["light_only_curvature"] = {
+            "n0": [c[0] for c in curv], "c_n0_over_b": values, "err": [c[2] for c in curv],
+            "b_fixed": None if shared is None else shared.b,
+            "increasing": bool(np.all(np.isfinite(values)) and np.all(np.diff(values) > 0))}
     return out, fits, shared
 
 

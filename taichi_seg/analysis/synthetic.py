@@ -27,7 +27,7 @@ def triangular_lattice(nx: int, ny: int, spacing: float = 1.0, jitter: float = 0
 
     Rows are ``spacing`` * sqrt(3)/2 apart, odd rows shifted by half a spacing; ``jitter`` is the
     std of a Gaussian displacement in units of ``spacing``. Returns ((nx*ny, 2) positions,
-    (L, W) box with half a spacing of clearance on each side).
+    (L, W) box with half a spacing of clearance between the outermost sites and each side).
     """
     i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
     x = spacing * (i + 0.5 * (j % 2) + 0.5)
@@ -35,7 +35,7 @@ def triangular_lattice(nx: int, ny: int, spacing: float = 1.0, jitter: float = 0
     pos = np.stack([x.ravel(), y.ravel()], axis=1)
     if jitter:
         pos = pos + np.random.default_rng(seed).normal(0.0, jitter * spacing, pos.shape)
-    box = (spacing * (nx + 1.0), spacing * (np.sqrt(3) / 2 * (ny - 1) + 1.0))
+    box = (spacing * (nx + (0.5 if ny > 1 else 0.0)), spacing * (np.sqrt(3) / 2 * (ny - 1) + 1.0))
     return pos, box
 
 
@@ -140,7 +140,7 @@ def synthetic_c1_run(path, nx: int = 40, ny: int = 12, replicas: int = 1, second
     params = load_params("c1")
     L, W = params.box.length, params.box.width
     d = params.spheres.diameter
-    spacing = min(L / (nx + 1.0), W / (np.sqrt(3) / 2 * (ny - 1) + 1.0))
+    spacing = min(L / (nx + 0.5), W / (np.sqrt(3) / 2 * (ny - 1) + 1.0))
     if spacing < d:
         raise ValueError(f"{nx} x {ny} spheres of d = {d} m do not fit the C1 box")
     times = np.arange(0.0, seconds + 1e-9, snapshot_every)

@@ -1,0 +1,245 @@
+"""analyze_run, plots, the report and the analyze/reproduce commands on synthetic run folders.
+
+The run folders are written by taichi_seg.analysis.synthetic in the docs/CONTRACT.md layout with
+known answers (closed-form escape counts, colourings going from segregated to random), so no
+simulation is needed. ``reproduce`` is driven by a fake runner with the keyword interface of
+taichi_seg.recording.run_scenario.
+"""
+
+import argparse
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from taichi_seg.analysis import plots
+from taichi_seg.analysis.commands import add_subcommands
+from taichi_seg.analysis.escape import PAPER
+from taichi_seg.analysis.neighbours import NeighbourStats
+from taichi_seg.analysis.report import PLANS, reproduce, write_report
+from taichi_seg.analysis.run import analyze_run, load_run, panel_times
+from taichi_seg.analysis.synthetic import (random_species, synthetic_c1_run, synthetic_c2_run,
+                                           triangular_lattice)
+from taichi_seg.errors import TaichiSegError
+
+LIGHT_N0 = (25, 50, 100)
+
+
+def _light_groups():
+    return [{"n0": n, "n_smooth": n, "n_rough": 0} for n in LIGHT_N0]
+
+
+def fake_runner(strong: bool = True, calls=None):
+    """Runner stand-in: writes a synthetic folder for each scenario/variant.
+
+    strong=False: dark escapes as fast as light (the paper's result is *not* reproduced).
+    """
+    def run(scenario, *, variant=None, out=None, arch="cpu", progress=False, **kw):
+        if calls is not None:
+            calls.append((scenario, variant, kw))
+        if scenario == "c1":
+            return synthetic_c1_run(out, nx=30, ny=10, mix_time=200.0)
+        if scenario == "c2-light":
+            return synthetic_c2_run(out, b=PAPER["c2-light"]["b"], c=PAPER["c2-light"]["c"],
+                                    n0_light=list(LIGHT_N0), n0_dark=0, scenario="c2-light",
+                                    groups=_light_groups(), every=10.0)
+        if variant == "no-sliding":
+            return synthetic_c2_run(out, b=0.1, c=0.0, dark_rate=0.1, seconds=150.0, replicas=2)
+        if variant == "no-rolling-friction":
+            return synthetic_c2_run(out, b=0.02, c=0.0, dark_rate=0.015, seconds=150.0, replicas=2)
+        return synthetic_c2_run(out, dark_rate=2e-4 if strong else 0.01, every=10.0)
+    return run
+
+
+def test_analyze_c2_run_writes_fit_json_and_figures(tmp_path):
+    folder = synthetic_c2_run(tmp_path / "c2", noise=0.5, seed=1)
+    result = analyze_run(folder)
+    data = json.loads((folder / "analysis.json").read_text())   # strict JSON (no NaN)
+    assert data == result and data["kind"] == "escape"
+    light = data["escape"]["groups"][0]["species"]["light"]
+    # counts are rounded and kept monotone, so allow 10 % on the closed-form's b, c
+    assert light["fit"]["b"] == pytest.approx(PAPER["c2"]["b"], rel=0.1)
+    assert light["fit"]["c"] == pytest.approx(PAPER["c2"]["c"], rel=0.1)
+    assert light["fit"]["decays"] and len(light["replica_fits"]) == 4
+    assert light["fraction_left_end"]["mean"] < 0.02
+    dark = data["escape"]["groups"][0]["species"]["dark"]
+    assert dark["fraction_left_end"]["mean"] == pytest.approx(np.exp(-2e-4 * 600), abs=0.05)
+    assert data["escape"]["groups"][0]["separation"]["end"] > 0.8
+    for name in ("fig_escape.png", "fig_escape.pdf"):
+        assert name in data["figures"] and (folder / name).stat().st_size > 1000
+
+
+def test_analyze_light_only_groups(tmp_path):
+    folder = synthetic_c2_run(tmp_path / "light", b=PAPER["c2-light"]["b"], c=PAPER["c2-light"]["c"],
+                              n0_light=[25, 25, 50, 50, 100, 100], n0_dark=0, scenario="c2-light", noise=0.5)
+    data = analyze_run(folder)
+    groups = data["escape"]["groups"]
+    assert [g["label"]["n0"] for g in groups] == [25, 50, 100]
+    assert all(g["replicas"] == [2 * i, 2 * i + 1] for i, g in enumerate(groups))
+    shared = data["escape"]["light_only_shared_fit"]
+    assert shared["b"] == pytest.approx(PAPER["c2-light"]["b"], rel=0.1)
+    assert shared["c"] == pytest.approx(PAPER["c2-light"]["c"], rel=0.1)
+    assert data["escape"]["light_only_curvature"]["increasing"]
+    assert (folder / "fig_light_only.png").exists() and (folder / "fig_light_only.pdf").exists()
+
+
+def test_analyze_c1_run_mixing(tmp_path):
+    folder = synthetic_c1_run(tmp_path / "c1", nx=30, ny=10, mix_time=200.0)
+    data = analyze_run(folder, n_perm=99)
+    mix = data["mixing"]
+    assert [p["time"] for p in mix["panels"]] == [60.0, 360.0, 960.0] and not mix["panel_times_scaled"]
+    early, late = mix["panels"][0], mix["panels"][-1]
+    assert early["shuffle_p_min"] == pytest.approx(1 / 100)      # nearly segregated: rejected
+    assert late["shuffle_p_min"] > 0.05                          # 99 % shuffled: binomial
+    # 1 - exp(-60/200) = 26 % shuffled at 1 min: index ~ 1 - 0.74^2 = 0.45
+    assert early["mixing_index_mean"] == pytest.approx(0.45, abs=0.1)
+    assert late["mixing_index_mean"] == pytest.approx(1.0, abs=0.1)
+    idx = np.array(mix["mixing_index"][0])
+    assert idx[0] < 0.1 and np.all(np.diff(idx[:6]) > -0.1)
+    for name in ("fig_c1_panels.png", "fig_c1_panels.pdf", "fig_mixing_index.png"):
+        assert (folder / name).exists()
+
+
+def test_panel_times_scale_for_short_runs():
+    idx, scaled = panel_times(np.arange(0.0, 121.0, 7.5))
+    assert scaled and idx == [1, 6, 16]                          # 7.5, 45, 120 s = 1/16, 6/16, 1
+    idx, scaled = panel_times(np.array([0, 60, 360, 960.0]))
+    assert not scaled and idx == [1, 2, 3]
+
+
+def test_load_run_errors(tmp_path):
+    with pytest.raises(TaichiSegError, match="not a run folder"):
+        load_run(tmp_path / "missing")
+    (tmp_path / "r").mkdir()
+    with pytest.raises(TaichiSegError, match="manifest.json missing"):
+        load_run(tmp_path / "r")
+    (tmp_path / "r" / "manifest.json").write_text("{}")
+    with pytest.raises(TaichiSegError, match="timeseries.csv missing"):
+        load_run(tmp_path / "r")
+
+
+def test_plot_helpers_return_axes_without_pyplot(tmp_path):
+    from matplotlib.axes import Axes
+
+    pos, box = triangular_lattice(20, 8)
+    spc = random_species(len(pos), seed=0)
+    stats = NeighbourStats().compute(pos, spc, box=box)
+    assert isinstance(plots.plot_snapshot(pos, spc, box=box), Axes)
+    assert isinstance(stats.plot(), Axes)
+    axes = plots.plot_c1_panels([(60.0, pos, spc), (960.0, pos, spc, stats)], box=box)
+    assert axes.shape == (2, 2)
+    t = np.linspace(0, 600, 61)
+    from taichi_seg.analysis.escape import escape_curve, fit_ensemble
+
+    ens = fit_ensemble(t, np.array([escape_curve(t, 0.017, 3e-4, 50.0)] * 2))
+    ax = plots.plot_escape(t, ens.mean, ens.std, fit=ens.fit)
+    assert isinstance(ax, Axes) and len(ax.lines) >= 1
+    ax = plots.plot_light_only({50: ens}, paper=(0.0288, 0.0002758))
+    assert isinstance(plots.plot_ablations({"base": {0: ens}, "abl": {0: ens}}), Axes)
+    written = plots.save_figure(ax.figure, tmp_path / "fig")
+    assert [p.suffix for p in written] == [".png", ".pdf"] and all(p.stat().st_size > 0 for p in written)
+    if "matplotlib.pyplot" in sys.modules:
+        assert sys.modules["matplotlib.pyplot"].get_fignums() == []   # nothing left in pyplot
+
+
+def test_reproduce_with_fake_runner_agrees(tmp_path):
+    calls = []
+    cal = {"name": "c", "how": "test", "overrides": {"drive.amplitude": 0.0185, "hill.height": 0.002}}
+    report = reproduce(tmp_path / "rep", size="quick", runner=fake_runner(True, calls), calibration=cal,
+                       log=lambda m: None, formats=("png",))
+    text = report.read_text()
+    # the calibrated set reruns everything with its overrides; a flat C1 gets no hill keys
+    assert len(calls) == 2 * len(PLANS["quick"])
+    c1_cal = calls[len(PLANS["quick"])][2]["overrides"]
+    assert c1_cal["drive.amplitude"] == 0.0185 and "hill.height" not in c1_cal
+    assert calls[len(PLANS["quick"]) + 1][2]["overrides"]["hill.height"] == 0.002
+    calls = calls[: len(PLANS["quick"])]
+    assert [(c[0], c[1]) for c in calls] == [(s.scenario, s.variant) for s in PLANS["quick"]]
+    assert "| quantity | paper | ours (paper parameters) | verdict | ours (calibrated: c) | verdict |" in text
+    assert "Nowhere, by the rules above." in text and "**differ**" not in text
+    assert "0.01737" in text and "0.0002758" in text and "`quick`" in text
+    assert (tmp_path / "rep" / "fig_ablations_0.png").exists()
+    assert "paper/c2/fig_escape.png" in text
+
+
+def test_report_says_where_we_differ(tmp_path):
+    runs = {"c2": synthetic_c2_run(tmp_path / "c2", dark_rate=0.01, every=10.0)}   # dark escapes too
+    text = write_report(tmp_path / "out", runs).read_text()
+    differ = text.split("## Where we differ from the paper")[1].split("##")[0]
+    assert "C2 dark left" in differ and "C2 separation" in differ
+    assert "C2 fitted b" not in differ      # light still escapes as the paper's fit says
+
+
+def test_report_with_calibrated_column(tmp_path):
+    paper_runs = {"c2": synthetic_c2_run(tmp_path / "p" / "c2", dark_rate=0.01)}
+    cal_runs = {"c2": synthetic_c2_run(tmp_path / "k" / "c2", dark_rate=2e-4)}
+    cal = {"name": "walls-e0.5", "how": "grid search (test)", "overrides": {"contact.wall_restitution": 0.5}}
+    text = write_report(tmp_path / "out", paper_runs, cal_runs, cal).read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| C2 dark left"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[3] == "**differ**" and cells[5] == "agree"
+    assert "calibrated: walls-e0.5" in text and "grid search (test)" in text
+    assert "contact.wall_restitution" in text
+
+
+def test_reproduce_without_runner_fails_clearly(monkeypatch, tmp_path):
+    monkeypatch.setitem(sys.modules, "taichi_seg.recording", None)   # import raises ImportError
+    with pytest.raises(TaichiSegError, match="scenario runner not available"):
+        reproduce(tmp_path / "rep", size="tiny")
+
+
+def _parser():
+    parser = argparse.ArgumentParser()
+    add_subcommands(parser.add_subparsers())
+    return parser
+
+
+def test_analyze_command(tmp_path, capsys):
+    folder = synthetic_c2_run(tmp_path / "c2")
+    args = _parser().parse_args(["analyze", str(folder), "--no-figures"])
+    assert args.func(args) == 0
+    out = capsys.readouterr().out
+    assert "light: N0 = 50" in out and "analysis.json" in out
+    assert not (folder / "fig_escape.png").exists()
+
+
+def test_reproduce_command_with_fake_runner(monkeypatch, tmp_path, capsys):
+    import taichi_seg.analysis.report as report
+
+    calls = []
+    monkeypatch.setattr(report, "load_runner", lambda: fake_runner(True, calls))
+    args = _parser().parse_args(["reproduce", "--tiny", "--out", str(tmp_path / "rep"), "--quiet"])
+    assert args.func(args) == 0
+    assert [c[2] for c in calls] == [s.kwargs for s in PLANS["tiny"]]
+    assert (tmp_path / "rep" / "report.md").exists()
+    assert str(tmp_path / "rep" / "report.md") in capsys.readouterr().out
+
+
+def test_load_calibration(tmp_path):
+    from taichi_seg.analysis.report import load_calibration
+
+    plain = tmp_path / "best.json"
+    plain.write_text(json.dumps({"drive.amplitude": 0.0185}))
+    cal = load_calibration(plain)
+    assert cal["name"] == "best" and cal["overrides"] == {"drive.amplitude": 0.0185}
+    full = tmp_path / "full.json"
+    full.write_text(json.dumps({"name": "x", "how": "sweep", "overrides": {"contact.restitution": 0.8}}))
+    assert load_calibration(full)["how"] == "sweep"
+    (tmp_path / "bad.json").write_text("[1]")
+    with pytest.raises(TaichiSegError, match="JSON object"):
+        load_calibration(tmp_path / "bad.json")
+
+
+@pytest.mark.slow
+def test_reproduce_tiny_with_the_real_runner(tmp_path):
+    """Opt-in (pytest -m slow): the real scenario runner at the tiny size, end to end."""
+    pytest.importorskip("taichi")
+    from taichi_seg.analysis.report import load_runner
+
+    try:
+        runner = load_runner()
+    except TaichiSegError as exc:
+        pytest.skip(str(exc))
+    report = reproduce(tmp_path / "rep", size="tiny", runner=runner, log=lambda m: None)
+    assert "| quantity | paper |" in report.read_text()
