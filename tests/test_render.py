@@ -9,7 +9,7 @@ import pytest
 
 from taichi_seg import Snapshot, TaichiSegError, load_params
 from taichi_seg.render import (MovieObserver, MovieWriter, Renderer, centre_colour, palette,
-                               render_run)
+                               render_run, sample_movie)
 from taichi_seg.render.movie import real_time_fps
 from taichi_seg.render.scene import Layout, paint_background
 
@@ -178,6 +178,25 @@ def test_ggui_falls_back_to_the_raster_kernel_with_one_line(c1, monkeypatch, cap
     assert len(err) == 1 and "no Vulkan" in err[0] and "raster kernel" in err[0]
 
 
+def _no_vulkan():
+    from taichi_seg.render.ggui import ggui_unavailable_reason
+
+    return ggui_unavailable_reason()
+
+
+@pytest.mark.skipif(_no_vulkan() is not None, reason=f"GGUI offscreen needs Vulkan: {_no_vulkan()}")
+def test_ggui_offscreen_backend_draws_the_spheres(c1, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # GGUI writes imgui.ini into the working directory
+    r = Renderer(c1, width=WIDTH, backend="ggui", overlay=False, capacity=8)
+    assert r.backend == "ggui"
+    img = r.render(_snapshot(POS, SPECIES))
+    pal = r.style.palette
+    assert img.shape == (r.height, WIDTH, 3)
+    for (x, y), s in zip(POS, SPECIES):  # flat discs of the species' colours, x right and y up
+        assert np.abs(_rgb(img, r.layout, x, y) - np.multiply(pal.species_colour(s), 255)).max() <= 3
+    assert np.abs(_rgb(img, r.layout, 0.14, 0.056) - np.multiply(pal.plate, 255)).max() <= 3
+
+
 # ---- movies ---------------------------------------------------------------------------------------
 def make_run(folder: Path, n_snapshots=6, n_replicas=2, n=20, name="c2") -> Path:
     """A synthetic run folder (manifest.json + snapshots.npz of docs/CONTRACT.md), 0.1 s apart."""
@@ -224,6 +243,13 @@ def test_render_run_gif_and_frames(tmp_path):
     folder = render_run(run, fmt="frames", width=160, palette="colorblind")
     assert sorted(p.name for p in folder.iterdir()) == [f"{i:06d}.png" for i in range(6)]
     assert real_time_fps(np.arange(6) * 0.1) == pytest.approx(10.0)
+
+
+def test_sample_movie_fits_its_size_limit(tmp_path):
+    run = make_run(tmp_path / "run", n_snapshots=12, n_replicas=1)
+    out = sample_movie(run, tmp_path / "samples" / "c2.gif", max_frames=4, width=320, max_bytes=40_000)
+    frames = _read_movie(out)
+    assert len(frames) == 4 and out.stat().st_size <= 40_000 and frames[0].shape[1] <= 320
 
 
 def test_render_run_refuses_bad_input(tmp_path):

@@ -73,11 +73,19 @@ def c2():
 def ctl(c2, tmp_path):
     renderer = Renderer(c2, width=160, backend="numpy")
     return ViewerController(FakeSim(c2), sim_factory=lambda p, s: FakeSim(p, s), record_base=tmp_path,
-                            render=lambda data, r: renderer.render(data, r), name="c2")
+                            render=lambda data, r, p: renderer.render(data, r, params=p), name="c2")
+
+
+def test_automatic_speed_stays_within_real_time(ctl):
+    assert ctl.auto_speed
+    for _ in range(30):
+        ctl.tick()  # the fake steps take no time: the speed climbs to real time and stops there
+    assert ctl.substeps == ctl.max_auto_substeps == round((1 / 60) / ctl.sim.dt)
 
 
 def test_play_advances_and_pause_stops_time(ctl):
     ctl.set_substeps(10)
+    assert not ctl.auto_speed
     ctl.tick()
     assert ctl.sim.time == pytest.approx(0.010)
     ctl.toggle_play()

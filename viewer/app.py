@@ -56,13 +56,13 @@ def main(target: str = "c2", arch: str = "auto", width: int = 1280, palette: str
     """Open the viewer on ``target`` (c1, c2, another scenario, or a run folder)."""
     reason = display_unavailable_reason()
     if reason is not None:
-        raise TaichiSegError(f"the viewer needs a window but there is {reason}; "
+        raise TaichiSegError(f"the viewer cannot open a window here ({reason}); "
                              f"film a run instead: taichi-seg render RUN_DIR")
     from taichi_seg.render import Renderer
 
     params, replica_params, make = build_controller(target, arch=arch, seed=seed)
     renderer = Renderer(params, width=width, palette=palette, replica_params=replica_params, arch=arch)
-    ctl = make(lambda data, r: renderer.render(data, r))
+    ctl = make(lambda data, r, p: renderer.render(data, r, params=p))
     run_window(ctl, renderer, max_frames=max_frames, screenshot=screenshot)
     return 0
 
@@ -83,7 +83,7 @@ def run_window(ctl, renderer, max_frames: int | None = None, screenshot=None) ->
         data = ctl.tick()
         if renderer.style.colour_mode != ctl.colour_mode:
             renderer.set_style(colour_mode=ctl.colour_mode)
-        img = renderer.render(data, ctl.replica)
+        img = renderer.render(data, ctl.replica, params=ctl.params)
         picture[:, PANEL_PX:] = img[::-1].transpose(1, 0, 2)  # GGUI images are [x, y], y up
         canvas.set_image(picture)
         _panel(gui, ctl, PANEL_PX / (h + PANEL_PX))
@@ -151,6 +151,9 @@ def _panel(gui, ctl, height: float) -> None:
         if g.button("screenshot"):
             ctl.screenshot()
         if ctl.live:
+            auto = g.checkbox("automatic speed", ctl.auto_speed)
+            if auto != ctl.auto_speed:
+                ctl.set_auto_speed(auto)
             n = g.slider_int("steps/frame", ctl.substeps, 1, 4000)
             if n != ctl.substeps:
                 ctl.set_substeps(n)

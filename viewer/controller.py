@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable
@@ -42,15 +43,17 @@ class ViewerController:
         replay: for replay, ``(params, replica_params, arrays)`` as from
             :func:`taichi_seg.render.load_run`.
         sim_factory: ``(params, species) -> simulation`` to rebuild after a non-per-replica change.
-        render: ``(snapshot-or-frame, replica) -> (H, W, 3) uint8`` for screenshots and recordings.
+        render: ``(snapshot-or-frame, replica, params) -> (H, W, 3) uint8`` for screenshots and
+            recordings (``params``: those in force, for the overlay).
         record_base: folder that receives screenshots and recordings.
         name: scenario name, for recording folders.
-        frame_time: simulated time one frame advances by default [s].
+        frame_time: simulated time one frame advances at most (real time at 60 frames/s) [s].
+        frame_budget: wall time the simulation may take per frame while the speed is automatic [s].
     """
 
     def __init__(self, sim=None, *, replay=None, sim_factory: Callable | None = None,
                  render: Callable | None = None, record_base="recordings", name: str = "view",
-                 frame_time: float = 1.0 / 60.0):
+                 frame_time: float = 1.0 / 60.0, frame_budget: float = 0.04):
         if (sim is None) == (replay is None):
             raise TaichiSegError("give either a simulation or a replay")
         self.sim, self.sim_factory, self.render = sim, sim_factory, render
@@ -62,7 +65,10 @@ class ViewerController:
         self._recording = None
         if sim is not None:
             self.base_params = sim.params
-            self.substeps = max(1, int(round(frame_time / sim.dt)))
+            # automatic speed: as many steps per frame as fit in frame_budget, at most real time
+            self.auto_speed, self.frame_budget = True, float(frame_budget)
+            self.max_auto_substeps = max(1, int(round(frame_time / sim.dt)))
+            self.substeps = min(self.max_auto_substeps, 64)
             self._initial = sim.get_state()
             self._initial_time = float(sim.time)
             p = sim.params
@@ -74,6 +80,7 @@ class ViewerController:
         else:
             self.base_params, self.replica_params, self.arrays = replay
             self.substeps = 1  # snapshots per frame
+            self.auto_speed = False
             self.index = 0
             p = self.base_params
             self.amplitude, self.frequency = p.drive.amplitude, p.drive.frequency
@@ -151,12 +158,17 @@ class ViewerController:
             if self.index == self.n_frames - 1:
                 self.playing = False
             return
+        start = time.perf_counter()
         try:
             self.sim.step(self.substeps)
         except TaichiSegError as exc:  # SimulationError: stop and show it, keep the window
             self.playing = False
             self.message = str(exc).splitlines()[0]
             return
+        elapsed = time.perf_counter() - start
+        if self.auto_speed and elapsed > 0:
+            target = self.substeps * self.frame_budget / elapsed
+            self.substeps = int(np.clip(0.5 * (self.substeps + target), 1, self.max_auto_substeps))
         self._snapshot = self.sim.snapshot()
         if self._recording is not None:
             self._record_frame()
@@ -172,8 +184,13 @@ class ViewerController:
         self.message = ""
 
     def set_substeps(self, n: int) -> None:
-        """Time steps (live) or snapshots (replay) per frame, at least 1."""
+        """Time steps (live) or snapshots (replay) per frame, at least 1; ends the automatic speed."""
         self.substeps = max(1, int(n))
+        self.auto_speed = False
+
+    def set_auto_speed(self, on: bool) -> None:
+        """Live: choose the steps per frame so that stepping takes about ``frame_budget`` of wall time."""
+        self.auto_speed = bool(on) and self.live
 
     def faster(self) -> None:
         self.set_substeps(self.substeps * 2)
@@ -260,7 +277,7 @@ class ViewerController:
     def _image(self):
         if self.render is None:
             raise TaichiSegError("no renderer attached")
-        return self.render(self.current(), self.replica)
+        return self.render(self.current(), self.replica, self.params)
 
     def screenshot(self, path=None) -> Path:
         """Write the current frame as a PNG (default ``record_base/screenshot-<UTC>.png``)."""
@@ -297,7 +314,7 @@ class ViewerController:
                              "angular_velocity": snap.angular_velocity, "species": snap.species,
                              "active": snap.active, "rolling": snap.rolling})
         if self.render is not None:
-            rec["writer"].append(self.render(snap, self.replica))
+            rec["writer"].append(self.render(snap, self.replica, self.params))
 
     def stop_recording(self) -> Path | None:
         """Finish the recording: movie.mp4, snapshots.npz and manifest.json (docs/CONTRACT.md)."""

@@ -3,6 +3,7 @@
     from taichi_seg.render import Renderer, render_run, MovieObserver
     img = Renderer(params).render(snapshot, replica=0)          # (H, W, 3) uint8, y up
     render_run("recordings/c2-...", fmt="gif", width=480)       # RUN/movie.gif
+    sample_movie(run_dir, "recordings/samples/c2.gif")          # < 2 MB, for the README
     observer = MovieObserver(run_dir, params, fps=25)            # RUN/movie.mp4
     sim.run(10.0, callback=observer, every=1 / 25); observer.close()
 
@@ -11,7 +12,8 @@ uses Taichi's offscreen Vulkan window where a driver exists, "numpy" needs no ke
 Importing this package does not import Taichi.
 """
 
-from .movie import FORMATS, MovieObserver, MovieWriter, default_output, load_run, render_run, write_png
+from .movie import (FORMATS, MovieObserver, MovieWriter, default_output, load_run, render_run, sample_movie,
+                    write_png)
 from .renderer import BACKENDS, Renderer
 from .scene import Frame, Layout, centre_colour
 from .style import COLOUR_MODES, PALETTES, Palette, RenderStyle, palette
@@ -19,5 +21,5 @@ from .style import COLOUR_MODES, PALETTES, Palette, RenderStyle, palette
 __all__ = [
     "BACKENDS", "COLOUR_MODES", "FORMATS", "Frame", "Layout", "MovieObserver", "MovieWriter", "PALETTES",
     "Palette", "RenderStyle", "Renderer", "centre_colour", "default_output", "load_run", "palette",
-    "render_run", "write_png",
+    "render_run", "sample_movie", "write_png",
 ]

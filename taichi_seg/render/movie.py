@@ -40,7 +40,7 @@ def write_png(path, image: np.ndarray) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _partial_name(path, ".png")
     try:
-        _imageio().imwrite(tmp, image)
+        _imageio().imwrite(tmp, image, compress_level=1)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
@@ -96,7 +96,7 @@ class MovieWriter:
         elif image.shape[:2] != self.shape:
             raise TaichiSegError(f"frame size {image.shape[:2]} differs from the movie's {self.shape}")
         if self.fmt == "frames":
-            _imageio().imwrite(self._tmp / f"{self.count:06d}.png", image)
+            _imageio().imwrite(self._tmp / f"{self.count:06d}.png", image, compress_level=1)  # ~2x faster than 6
         else:
             if self._writer is None:
                 self._writer = self._open()
@@ -289,3 +289,26 @@ def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int
     if progress:
         print(file=sys.stderr)
     return out
+
+
+def sample_movie(run_dir, out, fmt: str = "gif", width: int = 480, max_frames: int = 150, fps: float | None = None,
+                 start: float | None = None, end: float | None = None, max_bytes: int = 2_000_000,
+                 **style) -> Path:
+    """A short movie of a run small enough to commit (the README samples under ``recordings/``).
+
+    Uses every k-th snapshot so that at most ``max_frames`` remain, and shrinks the width by 3/4
+    until the file is under ``max_bytes`` (down to 200 px). Returns the path written.
+    """
+    _, _, arrays = load_run(run_dir)
+    times = np.asarray(arrays["time"], dtype=np.float64)
+    n = int(np.count_nonzero((times >= (start if start is not None else -np.inf))
+                             & (times <= (end if end is not None else np.inf))))
+    stride = max(1, int(np.ceil(n / max_frames)))
+    if fps is None:
+        fps = min(real_time_fps(times[::stride]), 20.0)
+    while True:
+        path = render_run(run_dir, fps=fps, fmt=fmt, out=out, stride=stride, start=start, end=end,
+                          width=width, **style)
+        if path.stat().st_size <= max_bytes or width <= 200:
+            return path
+        width = max(200, int(width * 0.75))
