@@ -8,6 +8,7 @@ Everything a key or widget does is a :class:`~viewer.controller.ViewerController
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +43,7 @@ def build_controller(target: str, arch: str = "auto", seed: int = 0):
 
     plan = resolve(target, replicas=1, seed=seed)
     params = plan.params()
+    print(f"viewer: preparing {plan.scenario} (settling for {plan.equilibration:g} simulated s) ...", file=sys.stderr)
     prepared = protocol.prepare(plan, params, arch=arch)
 
     def factory(p, species):
