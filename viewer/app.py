@@ -134,6 +134,11 @@ def _keys(window, ctl) -> None:
             window.running = False
 
 
+def _moved(new: float, old: float) -> bool:
+    """Whether a slider moved (GGUI sliders hand back float32: ignore the rounding)."""
+    return abs(new - old) > 1e-6 * max(1.0, abs(old))
+
+
 def _panel(gui, ctl, height: float) -> None:
     """The control panel, in the bottom ``height`` fraction of the window."""
     with gui.sub_window("controls", 0.0, 1.0 - height, 0.5, height) as g:
@@ -172,14 +177,14 @@ def _panel(gui, ctl, height: float) -> None:
     with gui.sub_window("parameters", 0.5, 1.0 - height, 0.5, height) as g:
         a = g.slider_float("A [cm]", ctl.amplitude * 100, 0.0, 5.0)
         f = g.slider_float("f [Hz]", ctl.frequency, 0.0, 5.0)
-        if a != ctl.amplitude * 100 or f != ctl.frequency:
+        if _moved(a, ctl.amplitude * 100) or _moved(f, ctl.frequency):
             ctl.set_drive(amplitude=a / 100, frequency=f)
         for s, label in (("smooth", "light"), ("rough", "dark")):
             mk = g.slider_float(f"mu_k {label}", ctl.mu[s]["mu_k"], 0.0, 1.0)
-            if mk != ctl.mu[s]["mu_k"]:
+            if _moved(mk, ctl.mu[s]["mu_k"]):
                 ctl.set_mu(s, "mu_k", mk)
             mr = g.slider_float(f"mu_r {label} [1e-3]", ctl.mu[s]["mu_r"] * 1e3, 0.0, 20.0)
-            if mr != ctl.mu[s]["mu_r"] * 1e3:
+            if _moved(mr, ctl.mu[s]["mu_r"] * 1e3):
                 ctl.set_mu(s, "mu_r", mr / 1e3)
         sliding = g.checkbox("sliding friction", ctl.sliding)
         if sliding != ctl.sliding:
