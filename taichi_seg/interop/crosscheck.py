@@ -214,7 +214,7 @@ def shaken_floor(codes=CODES) -> list[Row]:
             _get(res, "ours", lambda f: f[-1]["velocity"][0, 0] / a_w),
             _get(res, "lammps", lambda f: f[-1]["velocity"][0, 0] / a_w), v_end, tol=1e-3,
             note="LAMMPS's floor spring lets the contact creep by ~1e-4"),
-        Row("shaken floor (2/7 rule)", "max |v_x + (5/7) dV_s|/(A omega)", "-", _get(res, "ours", drift),
+        Row("shaken floor (2/7 rule)", "max abs(v_x + (5/7) dV_s)/(A omega)", "-", _get(res, "ours", drift),
             _get(res, "lammps", drift), 0.0, tol=1e-3),
         Row("shaken floor (2/7 rule)", "fraction of frames rolling", "-", _get(res, "ours", rolled),
             _get(res, "lammps", rolled), 1.0, tol=0.0, note="(2/7) Gamma = 0.037 < mu: never slides"),
