@@ -140,3 +140,34 @@ def test_wall_restitution_option_sets_the_wall_bounce():
     sim = single(p, (r + 1e-6, 0.05), v=(-0.05, 0.0))
     sim.run(0.005)
     assert sim.snapshot().velocity[0, 0, 0] / 0.05 == pytest.approx(0.5, rel=2e-2)
+
+
+def test_t10_sliding_losses_dominate_averaged_over_impact_parameter():
+    """T10 (MODEL.md 4.1, 11): a rolling sphere hitting a resting one, averaged over impact
+    parameter b in [0, d): sliding on the substrate loses 5.4x what the dashpot loses (e = 0.9;
+    PB00 measured 5-6x) and 29 % of the energy goes in all. One replica per impact parameter
+    (midpoint rule, 24 values); smooth spheres (nu_k = 0), as in the analytic average.
+    Tolerance 5 %: finite contact time and the midpoint rule."""
+    import taichi_seg as ts
+
+    n_b, big_v = 24, 0.10
+    p = flat({"species.smooth.mu_r": 0.0, "contact.sphere_friction": 0.0})
+    r = p.spheres.radius
+    b = (np.arange(n_b) + 0.5) / n_b * D
+    pos = np.zeros((n_b, 2, 2))
+    pos[:, 0] = np.stack([0.1 - np.sqrt(D**2 - b**2) - 1e-5, 0.05 - b], axis=1)
+    pos[:, 1] = (0.1, 0.05)
+    vel = np.zeros((n_b, 2, 2))
+    vel[:, 0, 0] = big_v
+    spin = np.zeros((n_b, 2, 3))
+    spin[:, 0] = rolling_spin((big_v, 0.0), r)
+    sim = ts.Simulation(p, np.zeros((n_b, 2), int))
+    sim.set_state(position=pos, velocity=vel, angular_velocity=spin, rolling=np.ones((n_b, 2), bool))
+    sim.reset_energy_books()
+    e0 = sim.snapshot().kinetic
+    sim.run(0.2)
+    s = sim.snapshot()
+    assert s.rolling.all()
+    sliding, inelastic = s.dissipation["substrate"].sum(), s.dissipation["normal"].sum()
+    assert sliding / inelastic == pytest.approx(5.4, rel=0.05)
+    assert (sliding + inelastic) / e0.sum() == pytest.approx(0.29, abs=0.015)
