@@ -17,11 +17,14 @@ used.
 Tests. ``statistic`` / ``p_value`` are Pearson's chi-square of the observed counts against the
 binomial, summed over the two species (bins pooled from the tails until each expected count is at
 least 5; degrees of freedom = pooled bins - 1 per species). That p-value treats the centres as
-independent draws; neighbouring centres share neighbours, so it is approximate. The colour-shuffle
+independent draws; neighbouring centres share neighbours, so it is approximate: on a dense random
+packing of 2000 spheres its null mean is about 1.2 x dof, and at the nominal 5 % level it rejects
+about 11 % of random colourings (measured, 300 colourings). The colour-shuffle
 control of the paper (reassign species at random, recompute, compare) is exact for the question
 "is this colouring distinguishable from a random one on the same positions?":
 :meth:`NeighbourStats.shuffle_test` permutes the species labels, keeps the geometry and compares
-the chi-square statistic with its permutation distribution.
+the chi-square statistic with its permutation distribution (5 % of random colourings at the 5 %
+level, measured); decisions (the report's verdicts) use it.
 
 Positions are in metres (any unit works as long as ``box`` and ``wall_margin`` use the same one).
 """

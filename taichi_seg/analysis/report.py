@@ -11,7 +11,8 @@ Agreement rules (stated in the report too; the paper gives no uncertainties, so 
 tolerance stands in for them):
 
 - fitted b, c: |ours - paper| <= max(2 sigma, 25 % of the paper value), sigma the replica spread
-  (the fit's standard error when there is one replica or a shared fit);
+  (the fit's standard error when there is one replica or a shared fit); "n/a" when fewer than
+  5 % of the spheres escaped (no decay to fit) or the standard error is undetermined;
 - C1 at 16 min: the colour-shuffle p-value >= 0.05 / R in every replica (binomial-consistent);
   at 1 min: p < 0.01 in every replica (not binomial);
 - C2 light left at the end: N_l/N_l0 <= (paper curve at that time) + 0.3; dark left >= 0.8;
@@ -84,7 +85,7 @@ PLANS: dict[str, tuple[RunSpec, ...]] = {
     ),
     "tiny": (
         RunSpec("c1", "c1", kwargs=dict(seconds=0.5, n_smooth=20, n_rough=20,
-                                        overrides=_c1_quick_box(0.02), equilibration=0.05,
+                                        overrides=_c1_quick_box(0.05), equilibration=0.05,
                                         snapshot_times=[0.1, 0.3, 0.5])),
         RunSpec("c2", "c2", kwargs=dict(seconds=0.5, replicas=1, n_smooth=5, n_rough=5,
                                         equilibration=0.05, sample_every=0.05)),
@@ -137,10 +138,18 @@ def _verdict(ok) -> str:
     return "n/a" if ok is None else ("agree" if ok else "differ")
 
 
-def _compare_fit(value, err, spread, paper) -> tuple[str, str]:
+#: Below this fraction escaped by the end (1 - N/N0), a fitted b, c is not determined.
+MIN_ESCAPED = 0.05
+
+
+def _compare_fit(value, err, spread, paper, left=None) -> tuple[str, str]:
     if value is None:
         return "no fit", "n/a"
+    if left is not None and left > 1 - MIN_ESCAPED:
+        return f"not determined: N/N0 = {left:.2f} left at the end", "n/a"
     sigma = spread if spread not in (None, 0.0) else err
+    if sigma is None or not math.isfinite(sigma):
+        return f"{value:.4g} (standard error not determined)", "n/a"
     tol = max(2 * sigma if sigma is not None else 0.0, REL_TOL * abs(paper))
     text = f"{value:.4g} ± {_num(sigma, '.2g')}"
     return text, _verdict(abs(value - paper) <= tol)
@@ -168,7 +177,7 @@ def _rows_for(an: Mapping[str, dict]) -> dict[str, tuple[str, str]]:
             if not ps:
                 out[qid] = ("no statistics", "n/a")
                 continue
-            when = f"t = {panel['time']:.0f} s" + (" (run shortened)" if scaled else "")
+            when = f"t = {panel['time']:.4g} s" + (" (run shortened)" if scaled else "")
             if want_mixed:
                 ok = min(ps) >= P_MIXED / len(ps)
                 text = f"p = {min(ps):.3g} (min of {len(ps)}), mixing index {_num(mix, '.2f')}, {when}"
@@ -180,31 +189,41 @@ def _rows_for(an: Mapping[str, dict]) -> dict[str, tuple[str, str]]:
     if c2 is not None:
         light = _get(c2, "species", "light")
         fit = _get(light, "fit")
+        left = _fraction(c2, "light")[0]
         for p in ("b", "c"):
             spread = _get(light, f"replica_{p}", "std")
-            out[f"c2_{p}"] = _compare_fit(_get(fit, p), _get(fit, f"{p}_err"), spread, PAPER["c2"][p])
+            out[f"c2_{p}"] = _compare_fit(_get(fit, p), _get(fit, f"{p}_err"), spread, PAPER["c2"][p], left)
         dec = _get(fit, "decays")
-        out["c2_decays"] = (("yes" if dec else "no") if dec is not None else "no fit",
-                            _verdict(None if dec is None else bool(dec)))
+        if left is not None and left > 1 - MIN_ESCAPED:
+            out["c2_decays"] = ("not determined (no escape to fit)", "n/a")
+        else:
+            out["c2_decays"] = (("yes" if dec else "no") if dec is not None else "no fit",
+                                _verdict(None if dec is None else bool(dec)))
         t_end = _get(an.get("c2"), "escape", "time_end")
         n0 = _get(light, "n0") or 50.0
         paper_frac = float(escape_curve([t_end], PAPER["c2"]["b"], PAPER["c2"]["c"], n0)[0] / n0)
         m, s = _fraction(c2, "light")
-        out["c2_light_left"] = (f"{_pm(m, s)} at {t_end:.0f} s (paper curve there: {paper_frac:.2f})",
+        out["c2_light_left"] = (f"{_pm(m, s)} at {t_end:.4g} s (paper curve there: {paper_frac:.2f})",
                                 _verdict(None if m is None else m <= paper_frac + LIGHT_BAND))
         m, s = _fraction(c2, "dark")
-        out["c2_dark_left"] = (f"{_pm(m, s)} at {t_end:.0f} s", _verdict(None if m is None else m >= DARK_MIN))
+        out["c2_dark_left"] = (f"{_pm(m, s)} at {t_end:.4g} s", _verdict(None if m is None else m >= DARK_MIN))
         sep = _get(c2, "separation")
         if sep:
             out["c2_separation"] = (f"{sep['end']:.2f} at the end (max {sep['max']:.2f} at "
-                                    f"{sep['time_of_max']:.0f} s)", _verdict(sep["end"] >= SEPARATION_MIN))
+                                    f"{sep['time_of_max']:.4g} s)", _verdict(sep["end"] >= SEPARATION_MIN))
     light_run = _get(an.get("c2-light"), "escape")
     shared = _get(light_run, "light_only_shared_fit")
+    lefts = [_fraction(g, "light")[0] for g in (_get(light_run, "groups") or [])]
+    lefts = [x for x in lefts if x is not None]
+    light_left = min(lefts) if lefts else None   # the group that escaped most
     if shared and "b" in shared:
         for p in ("b", "c"):
-            out[f"light_{p}"] = _compare_fit(shared[p], shared[f"{p}_err"], None, PAPER["c2-light"][p])
+            out[f"light_{p}"] = _compare_fit(shared[p], shared[f"{p}_err"], None, PAPER["c2-light"][p],
+                                             light_left)
     curv = _get(light_run, "light_only_curvature")
-    if curv:
+    if curv and light_left is not None and light_left > 1 - MIN_ESCAPED:
+        out["light_curvature"] = (f"not determined: N/N0 >= {light_left:.2f} left at the end", "n/a")
+    elif curv:
         pairs = ", ".join(f"{n0:g}: {_num(v, '.2f')}" for n0, v in zip(curv["n0"], curv["c_n0_over_b"]))
         out["light_curvature"] = (f"c N0/b (b fixed at the shared fit) = {pairs}", _verdict(curv["increasing"]))
     g = _escape_group(an.get("c2-no-sliding"))
@@ -212,7 +231,7 @@ def _rows_for(an: Mapping[str, dict]) -> dict[str, tuple[str, str]]:
         (ml, sl), (md, sd) = _fraction(g, "light"), _fraction(g, "dark")
         t_end = _get(an.get("c2-no-sliding"), "escape", "time_end")
         ok = None if ml is None or md is None else (ml <= ALL_GONE and md <= ALL_GONE)
-        out["abl_sliding"] = (f"left at {t_end:.0f} s: light {_pm(ml, sl)}, dark {_pm(md, sd)}", _verdict(ok))
+        out["abl_sliding"] = (f"left at {t_end:.4g} s: light {_pm(ml, sl)}, dark {_pm(md, sd)}", _verdict(ok))
     g = _escape_group(an.get("c2-no-rolling-friction"))
     if g is not None:
         sep = _get(g, "separation")
@@ -313,7 +332,8 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
             cells += ["not run", "n/a"]
         lines.append(f"| {text} | {paper} | " + " | ".join(cells) + " |")
     lines += ["", "Verdicts: fitted b, c agree when within max(2 sigma, 25 %) of the paper (the paper "
-              "states no uncertainty); sigma is the replica spread, or the fit's standard error. C1 uses "
+              "states no uncertainty); sigma is the replica spread, or the fit's standard error; not judged when "
+              "fewer than 5 % escaped. C1 uses "
               f"the colour-shuffle test ({SHUFFLE_PERMUTATIONS} permutations): binomial-consistent when p ≥ 0.05/R in "
               "every replica, not binomial when p < 0.01. C2 bands: light left ≤ paper curve + 0.3, dark "
               "left ≥ 0.8, separation ≥ 0.5 (MODEL.md section 10). Ablation (i): both species ≤ 0.05 left; "
