@@ -243,3 +243,11 @@ def test_reproduce_tiny_with_the_real_runner(tmp_path):
         pytest.skip(str(exc))
     report = reproduce(tmp_path / "rep", size="tiny", runner=runner, log=lambda m: None)
     assert "| quantity | paper |" in report.read_text()
+
+
+def test_report_does_not_judge_fits_without_escapes(tmp_path):
+    runs = {"c2": synthetic_c2_run(tmp_path / "c2", b=1e-6, c=0.0, dark_rate=0.0, noise=0.0)}
+    text = write_report(tmp_path / "out", runs).read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| C2 fitted b"))
+    assert "not determined" in row and "| n/a |" in row
+    assert "C2 light left" in text.split("## Where we differ")[1]   # nothing escaped: that differs
