@@ -17,7 +17,8 @@ from .errors import TaichiSegError
 
 #: Modules that contribute subcommands, in the order they appear in ``--help``.
 COMMAND_MODULES = (
-    "taichi_seg.commands",          # run, resume, list, info, demo
+    "taichi_seg.commands",          # run, resume, list, info
+    "taichi_seg.demo",              # demo
     "taichi_seg.analysis.commands",  # analyze, reproduce
     "taichi_seg.render.commands",    # render, view
     "taichi_seg.interop.commands",   # export
@@ -36,7 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:
-            if exc.name == name:  # that part of the package is not installed in this build
+            if exc.name and (name == exc.name or name.startswith(exc.name + ".")):
+                # that part of the package is not present in this build
                 continue
             raise
         module.add_subcommands(sub)
