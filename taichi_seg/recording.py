@@ -128,6 +128,15 @@ class RunFolder:
     def __init__(self, path: Path, manifest: dict):
         self.path = Path(path)
         self.manifest = manifest
+        self.created = False  #: made by :meth:`create` (not an existing empty folder)
+
+    def remove(self) -> None:
+        """Delete what :meth:`create` made (for inputs found bad only once the engine saw them)."""
+        if self.created:
+            shutil.rmtree(self.path, ignore_errors=True)
+        else:
+            for child in self.path.iterdir():
+                shutil.rmtree(child) if child.is_dir() else child.unlink()
 
     # construction
     @staticmethod
@@ -157,6 +166,7 @@ class RunFolder:
                     made.append(parent)
             (path / CHECKPOINTS).mkdir(exist_ok=True)
             folder = cls(path, manifest)
+            folder.created = bool(made)
             folder.write_manifest()
         except OSError as exc:
             for p in reversed(made):
@@ -444,31 +454,49 @@ def _install_sigterm():
     return signal.signal(signal.SIGTERM, handler)
 
 
-def _execute(session: _Session, prepare_fn) -> Path:
-    """Run ``prepare_fn`` then drive; mark the folder completed or failed (with the reason)."""
+def _execute(session: _Session, prepare_fn, fresh: bool) -> Path:
+    """Run ``prepare_fn`` then drive; mark the folder completed or failed (with the reason).
+
+    A ConfigError while preparing a fresh run is a bad input the engine found (e.g. more spheres
+    than its start lattice holds): the folder is removed again, as for inputs rejected earlier.
+    """
     folder = session.folder
     old = _install_sigterm()
     try:
         try:
             prepare_fn(session)
+        except ConfigError:
+            if fresh and session.sim is None:
+                folder.remove()
+            else:
+                _fail(session, sys.exc_info()[1])
+            raise
+        except BaseException as exc:
+            _fail(session, exc)
+            _reraise(exc, folder)
+        try:
             session.drive()
             session.checkpoint()
             if session.movie is not None:
                 session.movie.close()
-        except (SimulationError, KeyboardInterrupt, _Terminated, Exception) as exc:
+        except BaseException as exc:
             _fail(session, exc)
-            if isinstance(exc, _Terminated):
-                raise KeyboardInterrupt() from None
-            if isinstance(exc, SimulationError):
-                raise SimulationError(f"{exc} (run folder {folder.path} marked failed)", replica=exc.replica,
-                                      sphere=exc.sphere, time=exc.time) from None
-            raise
+            _reraise(exc, folder)
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
     folder.write_manifest(status="completed", reason=None, end_time=_utc_now(), wall_seconds=session.wall(),
                           progress_time=float(session.sim.time))
     return folder.path
+
+
+def _reraise(exc: BaseException, folder: RunFolder):
+    if isinstance(exc, _Terminated):
+        raise KeyboardInterrupt() from None
+    if isinstance(exc, SimulationError):
+        raise SimulationError(f"{exc} (run folder {folder.path} marked failed)", replica=exc.replica,
+                              sphere=exc.sphere, time=exc.time) from None
+    raise exc
 
 
 def _fail(session: _Session, exc: BaseException) -> None:
@@ -481,6 +509,8 @@ def _fail(session: _Session, exc: BaseException) -> None:
         reason = f"internal error: {type(exc).__name__}: {exc}"
     try:
         session.flush()  # records up to the last event are consistent with each other
+        if session.movie is not None:
+            session.movie.abort()  # no half movie; the frames are in snapshots.npz
     except Exception:  # noqa: BLE001 - the failure being reported matters more
         pass
     t = float(session.sim.time) if session.sim is not None else 0.0
@@ -574,7 +604,7 @@ def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas
             "max_overlap_after": [float(x) for x in prepared.overlap_after_equilibration],
             "kinetic_after": [float(x) for x in prepared.equilibration_kinetic]})
 
-    return _execute(session, prepare_fn)
+    return _execute(session, prepare_fn, fresh=True)
 
 
 def _check_run_options(checkpoint_every, threads) -> None:
@@ -632,7 +662,7 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
         if movie_cls is not None:
             s.movie = movie_cls(folder.path, params)
 
-    return _execute(session, prepare_fn)
+    return _execute(session, prepare_fn, fresh=False)
 
 
 # ---- summaries ------------------------------------------------------------------------------------

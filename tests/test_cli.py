@@ -99,19 +99,18 @@ def _wait_for_checkpoint(proc, folder, timeout=60.0):
 
 
 def test_kill_and_resume_is_bit_identical(main, capsys, tmp_path):
-    args = ["run", "c2", *TINY, "--seconds", "20", "--checkpoint-every", "0.2"]
+    args = ["run", "c2", *TINY, "--seconds", "30", "--checkpoint-every", "0.1"]
     killed, ref = tmp_path / "killed", tmp_path / "ref"
     proc = _spawn([*args, "--out", str(killed)])
     _wait_for_checkpoint(proc, killed)
-    time.sleep(0.2)  # let it run past the checkpoint, so the resume has to redo records
-    proc.send_signal(signal.SIGKILL)
+    proc.send_signal(signal.SIGKILL)  # at once: the run must not reach its end first
     proc.wait()
     # what the killed run left is complete and readable, and marked as still running
     folder = RunFolder.open(killed)
-    assert folder.manifest["status"] == "running" and folder.manifest["checkpoint"]
+    assert folder.manifest["status"] == "running" and folder.checkpoints()
     assert folder.read_timeseries() and folder.read_snapshots() and not list(killed.rglob("*.tmp"))
     t_killed = folder.latest_checkpoint()[1]["time"]
-    assert 0 < t_killed < 20
+    assert 0 < t_killed < 30
 
     assert main(["resume", str(killed), "--quiet"]) == 0
     assert main([*args, "--out", str(ref)]) == 0
@@ -129,7 +128,7 @@ def test_kill_and_resume_is_bit_identical(main, capsys, tmp_path):
 
 def test_sigterm_marks_failed_and_resumable(tmp_path):
     out = tmp_path / "term"
-    proc = _spawn(["run", "c2", *TINY, "--seconds", "20", "--checkpoint-every", "0.2", "--out", str(out)])
+    proc = _spawn(["run", "c2", *TINY, "--seconds", "30", "--checkpoint-every", "0.1", "--out", str(out)])
     _wait_for_checkpoint(proc, out)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=30)

@@ -139,3 +139,21 @@ def test_schedule_puts_events_on_whole_steps():
         events.append(step)
     assert events == [100, 200, 250, 300, 400, 500, 600, 700, 800, 900, 1000]
     assert [e for e in events if s.is_snapshot(e)] == [250, 500, 1000]
+
+
+def test_input_the_engine_rejects_leaves_no_folder(tmp_path):
+    # 200 spheres fit the scenario lattice (spacing shrunk below 1.05 d) but not the engine's own
+    # start lattice of this small box: the engine's ConfigError must not leave a folder behind
+    small = {"box.length": 0.2873 / 5, "box.width": 0.1123 / 2}
+    with pytest.raises(TaichiSegError, match="do not fit"):
+        run_scenario("c1", n_smooth=100, n_rough=100, overrides=small, out=tmp_path / "run", **TINY)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_movie_without_renderer_is_a_clean_error(tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "taichi_seg.render", None)  # import fails as if not installed
+    with pytest.raises(TaichiSegError, match="--movie needs taichi_seg.render"):
+        run_scenario("c2", movie=True, out=tmp_path / "run")
+    assert list(tmp_path.iterdir()) == []
