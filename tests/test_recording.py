@@ -141,13 +141,28 @@ def test_schedule_puts_events_on_whole_steps():
     assert [e for e in events if s.is_snapshot(e)] == [250, 500, 1000]
 
 
-def test_input_the_engine_rejects_leaves_no_folder(tmp_path):
-    # 200 spheres fit the scenario lattice (spacing shrunk below 1.05 d) but not the engine's own
-    # start lattice of this small box: the engine's ConfigError must not leave a folder behind
-    small = {"box.length": 0.2873 / 5, "box.width": 0.1123 / 2}
-    with pytest.raises(TaichiSegError, match="do not fit"):
-        run_scenario("c1", n_smooth=100, n_rough=100, overrides=small, out=tmp_path / "run", **TINY)
+def test_input_the_engine_rejects_leaves_no_folder(tmp_path, monkeypatch):
+    # a ConfigError from the engine while preparing a fresh run is a bad input: no folder stays
+    from taichi_seg.errors import ConfigError
+    from taichi_seg.scenarios import protocol
+
+    def reject(*args, **kwargs):
+        raise ConfigError("engine says no")
+
+    monkeypatch.setattr(protocol, "new_simulation", reject)
+    with pytest.raises(ConfigError, match="engine says no"):
+        run_scenario("c2", out=tmp_path / "run", **TINY)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_dense_start_beyond_the_engine_default_lattice(tmp_path):
+    # 200 spheres at 80 % of a small box: the scenario lattice shrinks to fit, the engine's
+    # default lattice would not (protocol.new_simulation works around it)
+    small = {"box.length": 0.2873 / 5, "box.width": 0.1123 / 2}
+    path = run_scenario("c1", n_smooth=100, n_rough=100, overrides=small, out=tmp_path / "run",
+                        **{**TINY, "seconds": 0.02})
+    m = json.loads((path / MANIFEST).read_text())
+    assert m["status"] == "completed" and m["equilibration"]["lattice_spacing"][0] < 1.05
 
 
 def test_movie_without_renderer_is_a_clean_error(tmp_path, monkeypatch):

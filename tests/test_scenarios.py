@@ -16,8 +16,8 @@ from taichi_seg.scenarios.builders import (assign_species, initial_state, lattic
                                            triangular_lattice)
 from taichi_seg.scenarios.protocol import equilibration_params
 
-#: A C1 with a tenth of the area (L/5 x W/2); 95 + 95 spheres cover 76 % (200 would be 80 %, but
-#: the engine's constructor lays its own default lattice first and that holds only 195 here).
+#: A C1 with a tenth of the area (L/5 x W/2) and a tenth of the spheres: the same ~80 % cover. (The
+#: engine's own default start lattice holds only 195 spheres here: protocol.new_simulation copes.)
 SMALL_C1 = {"box.length": 0.2873 / 5, "box.width": 0.1123 / 2}
 
 
@@ -137,11 +137,11 @@ def test_equilibration_is_frictionless_and_undriven():
 
 
 def test_c1_overlaps_below_guard_after_equilibration():
-    """A tenth of C1 (190 spheres, 76 % cover) settles 0.3 s on the engine without tripping the guard."""
+    """A tenth of C1 (200 spheres, same cover) settles 0.3 s on the engine without tripping the guard."""
     pytest.importorskip("taichi")
     from taichi_seg.scenarios.protocol import prepare
 
-    plan = resolve("c1", overrides=SMALL_C1, n_smooth=95, n_rough=95, equilibration=0.3)
+    plan = resolve("c1", overrides=SMALL_C1, n_smooth=100, n_rough=100, equilibration=0.3)
     params = plan.params()
     prepared = prepare(plan, params, arch="cpu", threads=1)
     snap = prepared.simulation.snapshot()
