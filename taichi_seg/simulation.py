@@ -74,8 +74,8 @@ class Simulation:
         mode: "auto", "serial", "replicas" or "particles" (module docstring).
         threads: CPU threads for Taichi (None: all cores; "serial" uses one either way).
 
-    The initial state is every active sphere at rest on a triangular lattice filling the box from
-    the left; use :meth:`set_state` to set positions, velocities and spins.
+    The initial state is every slot at rest on a triangular lattice filling the box from the left
+    (when N fits there); use :meth:`set_state` to set positions, velocities and spins.
     """
 
     def __init__(self, params: Params, species, arch: str = "cpu", seed: int = 0,
@@ -222,12 +222,17 @@ class Simulation:
         self._invalidate_lists()
 
     def _set_lattice_state(self) -> None:
-        spacing = 1.05 * self.d
-        rows = max(1, int((self.width - self.d) / (spacing * math.sqrt(3) / 2)) + 1)
-        cols = max(1, int((self.length - self.d - 0.5 * spacing) / spacing) + 1)
-        if rows * cols < self.N:
-            raise ConfigError(f"{self.N} spheres do not fit on a lattice in the "
-                              f"{self.length} m x {self.width} m box")
+        """Every slot at rest on a triangular lattice from the left wall (spacing 1.05 d, tightened
+        to 1.0 d if needed). If N still does not fit, positions stay unset: :meth:`set_state`
+        must give them before the first step."""
+        self._positions_set = False
+        for spacing in self.d * np.linspace(1.05, 1.0, 11):
+            rows = max(1, int((self.width - self.d) / (spacing * math.sqrt(3) / 2)) + 1)
+            cols = max(1, int((self.length - self.d - 0.5 * spacing) / spacing) + 1)
+            if rows * cols >= self.N:
+                break
+        else:
+            return
         idx = np.arange(self.N)
         col, row = idx // rows, idx % rows
         pos = np.stack([self.radius + 0.01 * self.d + col * spacing + 0.5 * spacing * (row % 2),
@@ -264,6 +269,7 @@ class Simulation:
         dtype = np.float64 if self.params.numerics.precision == "f64" else np.float32
         if position is not None:
             self.x.from_numpy(self._check_shape("position", position, 2).astype(dtype))
+            self._positions_set = True
             self._invalidate_lists()
         if velocity is not None:
             self.v.from_numpy(self._check_shape("velocity", velocity, 2).astype(dtype))
@@ -322,6 +328,7 @@ class Simulation:
             field = getattr(self, name)
             field.from_numpy(np.asarray(state[name]).astype(field.to_numpy().dtype, copy=False))
         self.step_count = int(state["step_count"])
+        self._positions_set = True
         self._initial_energy = np.asarray(state["initial_energy"], dtype=np.float64)
 
     def snapshot(self) -> Snapshot:
@@ -668,6 +675,9 @@ class Simulation:
         n = int(n)
         if n < 0:
             raise ConfigError(f"step count must be >= 0 (got {n})")
+        if not self._positions_set:
+            raise ConfigError(f"{self.N} spheres do not fit on the default lattice of the "
+                              f"{self.length} m x {self.width} m box: give positions with set_state()")
         done = 0
         while done < n:
             chunk = min(n - done, self._steps_per_launch)

@@ -250,3 +250,18 @@ def test_bad_inputs_are_clear_errors():
         sim.set_state(position=np.zeros((1, 3, 2)))
     with pytest.raises(ts.ConfigError, match="NaN"):
         sim.set_state(velocity=np.full((1, 2, 2), np.nan))
+
+
+def test_slots_that_do_not_fit_the_default_lattice_need_positions():
+    """A dense start (more slots than the default lattice holds) is allowed, but stepping before
+    positions are given is a clear error."""
+    p = ts.load_params("c1", {"box.length": 0.05, "box.width": 0.05})
+    species = np.array([[0] * 120 + [-1] * 80])  # 80 empty slots beyond what the box holds
+    sim = ts.Simulation(p, species)
+    with pytest.raises(ts.ConfigError, match="give positions with set_state"):
+        sim.step(1)
+    rng = np.random.default_rng(0)
+    pos = np.concatenate([random_pack(120, (0.05, 0.05), D, rng, spacing=1.0), np.full((80, 2), 0.025)])
+    sim.set_state(position=pos[None])
+    sim.step(10)
+    assert sim.snapshot().active.sum() == 120

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError
 from ..params import Params
 from .builders import assign_species, initial_state, max_overlap
 
@@ -43,35 +42,11 @@ def equilibration_params(params: Params) -> Params:
 
 def new_simulation(params: Params, species: np.ndarray, *, arch: str, seed: int, threads=None,
                    mode: str = "auto"):
-    """A :class:`taichi_seg.Simulation` (imported here: it pulls in Taichi).
-
-    Workaround: the engine's constructor first lays every slot on its own default lattice
-    (1.05 d, from the left wall) and raises ConfigError when N slots do not fit there, although
-    the scenario sets every position right after construction. Dense starts (C1 at 80 % in a
-    small box) fit the scenario's lattice (spacing down to 1.01 d) but not that one; for them the
-    Simulation is built without the default placement. The caller must call ``set_state`` with
-    positions, velocities, spins and rolling flags (or ``load_state``) before stepping.
-    """
+    """A :class:`taichi_seg.Simulation` (imported here: it pulls in Taichi). The caller sets
+    positions, velocities, spins and rolling flags (or loads a state) before stepping."""
     from ..simulation import Simulation
 
-    try:
-        return Simulation(params, species, arch=arch, seed=seed, mode=mode, threads=threads)
-    except ConfigError as exc:
-        if "do not fit" not in str(exc):
-            raise
-    return _unplaced_class()(params, species, arch=arch, seed=seed, mode=mode, threads=threads)
-
-
-def _unplaced_class():
-    from ..simulation import Simulation
-
-    class UnplacedSimulation(Simulation):
-        """A Simulation that skips the default start lattice (see :func:`new_simulation`)."""
-
-        def _set_lattice_state(self) -> None:
-            pass
-
-    return UnplacedSimulation
+    return Simulation(params, species, arch=arch, seed=seed, mode=mode, threads=threads)
 
 
 @dataclass
