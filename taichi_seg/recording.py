@@ -359,6 +359,13 @@ def progress_wanted(quiet: bool) -> bool:
 
 
 # ---- movies ---------------------------------------------------------------------------------------
+def movie_fps(frame_interval: float) -> float:
+    """Frames per second of a live movie: real time (1 / frame interval), kept within 10-30 fps."""
+    if frame_interval <= 0:
+        return 25.0
+    return float(min(30.0, max(10.0, 1.0 / frame_interval)))
+
+
 def movie_observer_factory():
     """``taichi_seg.render.MovieObserver``, or TaichiSegError when the renderer lacks it."""
     try:
@@ -597,7 +604,7 @@ def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas
         s.sim = prepared.simulation
         s.schedule = Schedule.of(plan, s.sim.dt)
         if movie_cls is not None:
-            s.movie = movie_cls(folder.path, params)
+            s.movie = movie_cls(folder.path, params, fps=movie_fps(plan.snapshot_every))
         folder.write_manifest(mode=s.sim.mode, arch=s.sim.arch, dt=s.sim.dt, equilibration={
             "seconds": plan.equilibration,
             "lattice_spacing": [float(x) for x in prepared.spacing],
@@ -660,7 +667,7 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
             s.snaps = folder.read_snapshots()[:int(meta["n_snapshots"])]
         s.schedule = Schedule.of(plan, s.sim.dt)
         if movie_cls is not None:
-            s.movie = movie_cls(folder.path, params)
+            s.movie = movie_cls(folder.path, params, fps=movie_fps(plan.snapshot_every))
 
     return _execute(session, prepare_fn, fresh=False)
 
