@@ -209,7 +209,8 @@ def test_reproduce_command_with_fake_runner(monkeypatch, tmp_path, capsys):
 
     calls = []
     monkeypatch.setattr(report, "load_runner", lambda: fake_runner(True, calls))
-    args = _parser().parse_args(["reproduce", "--tiny", "--out", str(tmp_path / "rep"), "--quiet"])
+    args = _parser().parse_args(["reproduce", "--tiny", "--out", str(tmp_path / "rep"), "--quiet",
+                                 "--workers", "1", "--no-calibrated"])
     assert args.func(args) == 0
     assert [c[2] for c in calls] == [s.kwargs for s in PLANS["tiny"]]
     assert (tmp_path / "rep" / "report.md").exists()

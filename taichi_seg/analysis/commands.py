@@ -8,8 +8,14 @@ short summary. ``reproduce`` runs c1, c2, c2-light and both ablations through th
 
 from __future__ import annotations
 
+import sys
 from datetime import datetime, timezone
 from pathlib import Path
+
+from ..errors import TaichiSegError
+
+#: The calibration result shipped with the package (written by ``taichi-seg calibrate c2``).
+SHIPPED_CALIBRATION = Path(__file__).resolve().parent.parent / "sweep" / "calibration_result.json"
 
 
 def _summary(result: dict) -> list[str]:
@@ -50,12 +56,18 @@ def cmd_reproduce(args) -> int:
     from .report import load_calibration, load_runner, reproduce
 
     size = "full" if args.full else ("tiny" if args.tiny else "quick")
-    runner = load_runner()  # fails with one line before anything is created
-    calibration = load_calibration(args.calibrated) if args.calibrated else None
+    load_runner()  # fails with one line before anything is created
+    calibrated = args.calibrated
+    if calibrated is None and not args.no_calibrated and SHIPPED_CALIBRATION.is_file():
+        calibrated = SHIPPED_CALIBRATION
+    calibration = load_calibration(calibrated) if calibrated else None
+    if args.workers < 1:
+        raise TaichiSegError(f"--workers must be >= 1 (got {args.workers})")
     out = Path(args.out) if args.out else Path("recordings") / (
         "reproduce-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
-    report = reproduce(out, size=size, arch=args.arch, runner=runner, calibration=calibration,
-                       progress=not args.quiet, log=lambda m: print(m, flush=True))
+    report = reproduce(out, size=size, arch=args.arch, calibration=calibration, workers=args.workers,
+                       progress=not args.quiet and args.workers == 1,
+                       log=lambda m: print(m, file=sys.stderr, flush=True))
     print(report)
     return 0
 
@@ -85,6 +97,10 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--calibrated", metavar="FILE",
                    help='JSON {"name", "how", "overrides": {dotted key: value}}: also run this parameter set '
                         "as a second column")
+    p.add_argument("--no-calibrated", action="store_true",
+                   help="skip the calibrated column (default: use the shipped calibration result)")
+    p.add_argument("--workers", type=int, default=2,
+                   help="runs at once, each in its own process (default 2: one per core here)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)
 

@@ -74,14 +74,14 @@ PLANS: dict[str, tuple[RunSpec, ...]] = {
         RunSpec("c2-no-rolling-friction", "c2", "no-rolling-friction"),
     ),
     "quick": (
-        RunSpec("c1", "c1", kwargs=dict(seconds=120.0, n_smooth=200, n_rough=200,
+        RunSpec("c1", "c1", kwargs=dict(seconds=90.0, n_smooth=200, n_rough=200,
                                         overrides=_c1_quick_box(0.2),
-                                        snapshot_times=[7.5, 45.0, 120.0])),
-        RunSpec("c2", "c2", kwargs=dict(seconds=300.0, replicas=4)),
-        RunSpec("c2-light", "c2-light", kwargs=dict(seconds=300.0, replicas=1, groups=[25, 50, 100])),
-        RunSpec("c2-no-sliding", "c2", "no-sliding", kwargs=dict(seconds=150.0, replicas=2)),
+                                        snapshot_times=[5.625, 33.75, 90.0])),
+        RunSpec("c2", "c2", kwargs=dict(seconds=240.0, replicas=4)),
+        RunSpec("c2-light", "c2-light", kwargs=dict(seconds=240.0, replicas=1, groups=[25, 50, 100])),
+        RunSpec("c2-no-sliding", "c2", "no-sliding", kwargs=dict(seconds=120.0, replicas=2)),
         RunSpec("c2-no-rolling-friction", "c2", "no-rolling-friction",
-                kwargs=dict(seconds=150.0, replicas=2)),
+                kwargs=dict(seconds=120.0, replicas=2)),
     ),
     "tiny": (
         RunSpec("c1", "c1", kwargs=dict(seconds=0.5, n_smooth=20, n_rough=20,
@@ -440,7 +440,7 @@ def _describe(spec: RunSpec) -> str:
 
 def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable | None = None,
               calibration: Mapping | None = None, progress: bool = False, log=print,
-              formats=("png", "pdf")) -> Path:
+              formats=("png", "pdf"), workers: int = 1) -> Path:
     """Run c1, c2, c2-light and both ablations, analyse them and write ``report.md``.
 
     Args:
@@ -452,13 +452,15 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
         calibration: ``{"name", "how", "overrides"}`` for the second column, or None. Its
             ``hill.*`` overrides are not applied to C1 (a flat plate).
         formats: figure formats written by the analyses.
+        workers: run that many scenario runs at once in separate processes (only with the
+            default runner); 1 runs them one after another in this process.
     Returns:
         Path of report.md.
     """
     if size not in PLANS:
         raise TaichiSegError(f"unknown size {size!r} (choose from {', '.join(PLANS)})")
     if runner is None:
-        runner = load_runner()
+        load_runner()  # fail early, with a clear message, if the runner is missing
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     notes = [f"Size: `{size}`" + {"full": " (the paper's protocol: the scenario files' defaults).",
@@ -468,31 +470,70 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
              f"Arch: `{arch}`."]
     notes += [f"Run {_describe(s)}" for s in PLANS[size]]
     sets = [("paper", {})] + ([("calibrated", dict(calibration.get("overrides", {})))] if calibration else [])
-    made: dict[str, dict[str, Path]] = {}
-    failures: dict[str, str] = {}
+    jobs = []
     for label, cal_overrides in sets:
-        made[label] = {}
         for spec in PLANS[size]:
             kwargs = dict(spec.kwargs)
             extra = {k: v for k, v in cal_overrides.items() if not (spec.key == "c1" and k.startswith("hill."))}
             if extra:
                 kwargs["overrides"] = {**kwargs.get("overrides", {}), **extra}
-            folder = out_dir / label / spec.key
+            jobs.append((label, spec, kwargs, out_dir / label / spec.key))
+    made: dict[str, dict[str, Path]] = {label: {} for label, _ in sets}
+    failures: dict[str, str] = {}
+
+    def finish(label, spec, folder, path, error):
+        if error is not None:
+            failures[f"{label}/{spec.key}"] = error
+            path = folder if (folder / "manifest.json").exists() else None
+        if path is not None:
+            try:
+                analyze_run(path, formats=formats)
+                made[label][spec.key] = Path(path)
+            except TaichiSegError as exc:
+                failures[f"{label}/{spec.key}"] = f"analysis failed: {exc}"
+
+    if workers > 1 and runner is None:
+        # Taichi uses one core per process here (TAICHI_NOTES.md): spread the runs over processes,
+        # longest first. Progress bars would interleave, so the workers run quietly.
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+            futures = {}
+            for label, spec, kwargs, folder in sorted(jobs, key=lambda j: -_cost(j[2])):
+                log(f"reproduce: {label} / {_describe(spec)}")
+                futures[pool.submit(_run_job, spec.scenario, spec.variant, str(folder), arch, kwargs)] = \
+                    (label, spec, folder)
+            for fut in cf.as_completed(futures):
+                label, spec, folder = futures[fut]
+                path, error = fut.result()
+                log(f"reproduce: {label} / {spec.key} {'failed: ' + error if error else 'done'}")
+                finish(label, spec, folder, Path(path) if path else None, error)
+    else:
+        runner = runner or load_runner()
+        for label, spec, kwargs, folder in jobs:
             log(f"reproduce: {label} / {_describe(spec)}")
             try:
-                path = runner(spec.scenario, variant=spec.variant, out=folder, arch=arch, progress=progress,
-                              **kwargs)
+                path, error = runner(spec.scenario, variant=spec.variant, out=folder, arch=arch,
+                                     progress=progress, **kwargs), None
             except TaichiSegError as exc:
-                failures[f"{label}/{spec.key}"] = str(exc)
-                path = folder if (folder / "manifest.json").exists() else None
-            if path is not None:
-                try:
-                    analyze_run(path, formats=formats)
-                    made[label][spec.key] = Path(path)
-                except TaichiSegError as exc:
-                    failures[f"{label}/{spec.key}"] = f"analysis failed: {exc}"
+                path, error = None, str(exc)
+            finish(label, spec, folder, path, error)
     return write_report(out_dir, made["paper"], made.get("calibrated"), calibration, notes=notes,
                         failures=failures)
+
+
+def _cost(kwargs: Mapping) -> float:
+    """Rough cost of a run for scheduling: simulated seconds x replicas."""
+    return float(kwargs.get("seconds", 600.0)) * float(kwargs.get("replicas", 4))
+
+
+def _run_job(scenario, variant, folder, arch, kwargs):
+    """One run in a worker process: (run folder or None, error message or None)."""
+    try:
+        return str(load_runner()(scenario, variant=variant, out=folder, arch=arch, progress=False, **kwargs)), None
+    except TaichiSegError as exc:
+        return None, str(exc)
 
 
 def load_runner() -> Callable:
