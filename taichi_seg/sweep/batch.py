@@ -1,0 +1,133 @@
+"""One batch of a sweep: several parameter points x seeds as the replicas of one Simulation.
+
+:func:`run_batch` is what an executor runs, in this process, in a worker process or on a dask
+worker: its argument and result are plain dicts (picklable, JSON-able), and it initialises Taichi
+itself (through :class:`taichi_seg.Simulation`). It follows the C2 start protocol of MODEL.md
+section 9 as :mod:`taichi_seg.scenarios.protocol` does, with per-replica parameters:
+
+1. lattice positions and random velocities from the scenario's builders, one seed per replica
+   (a seed gives the same start whatever point it is paired with: common random numbers);
+2. frictionless, undriven equilibration, each replica with its own (frictionless) parameters;
+3. random species, zero spins, then the driven run with each replica's parameters, sampling the
+   counts left of the crest every ``sample_every`` seconds.
+
+A replica with given parameters therefore evolves exactly as a batch holding only that replica
+(tests check this), provided the time step is the same: ``numerics.dt = "auto"`` follows the
+batch's first point, so the sweep pins ``numerics.dt`` to one number for every point.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time as _time
+from typing import Any, Mapping
+
+import numpy as np
+
+
+def task(scenario: str, replicas: list[dict], *, seconds: float, sample_every: float, equilibration: float,
+         overrides: Mapping[str, Any] | None = None, n_smooth: int | None = None, n_rough: int | None = None,
+         arch: str = "cpu", threads: int | None = 1, mode: str = "auto", keep_state: bool = False) -> dict:
+    """The argument of :func:`run_batch`.
+
+    Args:
+        scenario: scenario name or path (``"c2"``).
+        replicas: ``[{"point": id, "overrides": {dotted: value}, "seed": int}, ...]``; the first
+            replica's parameters are the Simulation's base.
+        seconds: driven time [s]; sample_every: sampling interval [s]; equilibration: [s].
+        overrides: applied to every replica before its own (e.g. the pinned ``numerics.dt``).
+        n_smooth, n_rough: sphere counts (default: the scenario's).
+        keep_state: also return the final positions and velocities (for tests).
+    """
+    return {"scenario": str(scenario), "replicas": [dict(r) for r in replicas], "seconds": float(seconds),
+            "sample_every": float(sample_every), "equilibration": float(equilibration),
+            "overrides": dict(overrides or {}), "n_smooth": n_smooth, "n_rough": n_rough, "arch": arch,
+            "threads": threads, "mode": mode, "keep_state": bool(keep_state)}
+
+
+def _plan(t: dict):
+    from ..scenarios import resolve
+
+    reps = t["replicas"]
+    plan = resolve(t["scenario"], seconds=t["seconds"], replicas=1, seed=0, overrides=t["overrides"],
+                   n_smooth=t["n_smooth"], n_rough=t["n_rough"], sample_every=t["sample_every"],
+                   equilibration=t["equilibration"], snapshot_times=[])
+    group = plan.groups[0]
+    return dataclasses.replace(plan, groups=(group,) * len(reps), group_labels=({},) * len(reps),
+                               seeds=tuple(int(r["seed"]) for r in reps))
+
+
+def run_batch(t: dict) -> dict:
+    """Run one batch (a :func:`task` dict) and return its counts.
+
+    Returns:
+        ``{"time": [T] s, "replicas": [{"point", "seed", "n0": [n_smooth, n_rough],
+        "n_left": [[T] smooth, [T] rough]}, ...], "wall_seconds" (all of it),
+        "run_wall_seconds" (the driven run, without set-up and compilation), "dt", "error": None | str,
+        "host"}``, plus ``"position"``/``"velocity"`` (R, N, 2) lists with ``keep_state``.
+        An unstable replica (the engine's guard) ends the batch with ``error`` set and the
+        counts recorded so far.
+    """
+    import socket
+
+    from ..errors import SimulationError
+    from ..scenarios.builders import assign_species, initial_state
+    from ..scenarios.protocol import equilibration_params
+    from ..simulation import Simulation
+
+    start_wall = _time.perf_counter()
+    plan = _plan(t)
+    base = plan.params()
+    rps = [base.with_overrides(r["overrides"]) for r in t["replicas"]]
+    base = rps[0]
+    R = len(rps)
+    start = initial_state(plan, base)
+    N = start.species.shape[1]
+    position, velocity = start.position, start.velocity
+    kw = dict(arch=t["arch"], seed=plan.seeds[0], mode=t["mode"], threads=t["threads"])
+    if plan.equilibration > 0:
+        eq = Simulation(equilibration_params(base), start.species,
+                        replica_params=[equilibration_params(p) for p in rps], **kw)
+        eq.set_state(position=position, velocity=velocity, angular_velocity=np.zeros((R, N, 3)),
+                     rolling=np.zeros((R, N), dtype=bool))
+        eq.run(plan.equilibration)
+        snap = eq.snapshot()
+        position, velocity = snap.position.copy(), snap.velocity.copy()
+        del eq
+    species = assign_species(plan, position, start.species >= 0)
+    sim = Simulation(base, species, replica_params=rps, **kw)
+    sim.set_state(position=position, velocity=velocity, angular_velocity=np.zeros((R, N, 3)),
+                  rolling=np.zeros((R, N), dtype=bool))
+    sim.reset_energy_books()
+    crest = base.crest_x
+    times, counts = [0.0], [sim.snapshot().count_left_of(crest)]
+    error = None
+
+    def sample(s):
+        times.append(s.time)
+        counts.append(s.snapshot().count_left_of(crest))
+
+    run_start = _time.perf_counter()
+    try:
+        sim.run(plan.seconds, callback=sample, every=plan.sample_every)
+    except SimulationError as exc:
+        error = str(exc)
+    c = np.asarray(counts, dtype=float)  # (T, R, 2)
+    n0 = [[int((species[r] == s).sum()) for s in (0, 1)] for r in range(R)]
+    out = {
+        "time": [float(x) for x in times],
+        "replicas": [{"point": rep["point"], "seed": int(rep["seed"]), "n0": n0[r],
+                      "n_left": [c[:, r, 0].tolist(), c[:, r, 1].tolist()]}
+                     for r, rep in enumerate(t["replicas"])],
+        "wall_seconds": _time.perf_counter() - start_wall,
+        "run_wall_seconds": _time.perf_counter() - run_start,
+        "dt": float(sim.dt), "error": error, "host": socket.gethostname(),
+    }
+    if t["keep_state"]:
+        snap = sim.snapshot()
+        out["position"] = snap.position.tolist()
+        out["velocity"] = snap.velocity.tolist()
+    return out
+
+
+__all__ = ["run_batch", "task"]

@@ -1,0 +1,241 @@
+"""Calibration of C2: search the paper's uncertainties and the open choices for its outcome.
+
+MODEL.md section 10a: with the defaults both species leave at Gamma = 0.13, whereas the paper has
+all light spheres crossing (fitted N_l(t) = b/(c + ((b - c N0)/N0) e^{bt}), b = 0.01737 s^-1,
+c = 0.0003117 s^-1, N0 = 50) and very few dark ones. ``taichi-seg calibrate c2`` searches a box:
+
+- within the paper's stated uncertainties: Gamma = 0.130 +- 0.005 (through drive.amplitude at the
+  paper's frequency), each species' mu_s, mu_k, mu_r within its error bar (MODEL.md section 8);
+- over the open modelling choices of MODEL.md sections 10a and 12: pair restitution e (0.90 to
+  sqrt 0.9), wall restitution, wall friction nu_w, sphere friction nu_k, the right-side slope
+  factor (continuous, per replica), and the choices that cannot differ inside one Simulation
+  (rolling-friction convention, rolling friction while sliding, absorbing right wall), which
+  become separate batches.
+
+Misfit of a point (seed means of the fractions left of the crest, samples after t = 0):
+``rms_t(f_l(t) - f_paper(t)) + max(0, 0.8 - f_d(T))``, with f_paper the paper's fitted curve for
+the point's N_l0 and f_d(T) the dark fraction left at the end ("very few d cross", MODEL.md 10:
+N_d/N_d0 >= 0.8). A point "matches" when the light rms is <= 0.1 and f_d(T) >= 0.8.
+
+Search, coarse to fine, each stage one batched sweep (so resumable, on any executor): stage 1 is a
+scrambled Sobol sample of the box (discrete choices drawn from extra Sobol dimensions) at a short
+time and few seeds; stage 2 re-runs the best stage-1 points with more seeds and a longer time,
+together with points sampled in a box shrunk to ``shrink`` of the full width around each of them.
+The best stage-2 point is the answer, with its misfit, its seed spread and the whole record.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time as _time
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from ..analysis.escape import PAPER, escape_curve
+from ..errors import ConfigError
+from .core import SweepFolder, SweepSpec, load_rows, plan_sweep, point_curves, run_sweep
+
+#: Continuous dimensions (per-replica keys) and their ranges [SI]; drive.gamma is Gamma [-].
+DEFAULT_BOX: dict[str, tuple[float, float]] = {
+    "drive.gamma": (0.125, 0.135),
+    "species.smooth.mu_s": (0.29, 0.37), "species.smooth.mu_k": (0.07, 0.13),
+    "species.smooth.mu_r": (1.6e-3, 2.2e-3),
+    "species.rough.mu_s": (0.37, 0.45), "species.rough.mu_k": (0.10, 0.14),
+    "species.rough.mu_r": (3.6e-3, 4.8e-3),
+    "contact.restitution": (0.90, 0.9487),
+    "contact.wall_restitution": (0.3, 0.95),
+    "contact.wall_friction": (0.05, 0.5),
+    "contact.sphere_friction": (0.05, 0.5),
+    "hill.right_slope_factor": (5.0, 20.0),
+}
+#: Discrete choices (not per replica: each combination is its own batch).
+DEFAULT_CHOICES: dict[str, tuple] = {
+    "substrate.rolling_friction": ("deceleration", "force"),
+    "substrate.rolling_friction_while_sliding": (False, True),
+    "hill.absorbing_right_wall": (False, True),
+}
+DARK_TARGET = 0.8  #: N_d/N_d0 at the end must be at least this ("very few d cross")
+LIGHT_TOLERANCE = 0.1  #: rms of f_l(t) - f_paper(t) for a match
+
+
+def misfit(time, fraction, n0_light: float) -> dict[str, float]:
+    """Misfit of one point against the paper (module docstring).
+
+    Args:
+        time: (T,) [s]; fraction: (S, 2, T) fractions left of the crest per seed; n0_light: N_l0.
+    """
+    t = np.asarray(time, float)
+    f = np.nanmean(np.asarray(fraction, float), axis=0)  # (2, T)
+    paper = escape_curve(t, PAPER["c2"]["b"], PAPER["c2"]["c"], n0_light) / n0_light
+    sel = t > 0
+    light_rms = float(np.sqrt(np.mean((f[0, sel] - paper[sel]) ** 2)))
+    dark_end = float(f[1, -1])
+    penalty = max(0.0, DARK_TARGET - dark_end)
+    return {"misfit": light_rms + penalty, "light_rms": light_rms, "dark_end": dark_end,
+            "light_end": float(f[0, -1]), "paper_light_end": float(paper[-1]),
+            "matches": bool(light_rms <= LIGHT_TOLERANCE and dark_end >= DARK_TARGET)}
+
+
+def _sample(box: Mapping[str, tuple], choices: Mapping[str, tuple], n: int, seed: int,
+            centre: Mapping[str, Any] | None = None, shrink: float = 1.0) -> list[dict]:
+    """``n`` scrambled-Sobol points of the box (or of a box ``shrink`` wide around ``centre``)."""
+    import warnings
+
+    from scipy.stats import qmc
+
+    keys, ckeys = list(box), [] if centre is not None else list(choices)
+    dim = max(1, len(keys) + len(ckeys))
+    with warnings.catch_warnings():  # balance needs n = 2^k; a prefix of the sequence is still well spread
+        warnings.simplefilter("ignore", UserWarning)
+        u = qmc.Sobol(d=dim, scramble=True, seed=seed).random(max(n, 1))[:n]
+    out = []
+    for row in u:
+        p: dict[str, Any] = {}
+        for j, k in enumerate(keys):
+            lo, hi = box[k]
+            if centre is not None:
+                half = 0.5 * shrink * (hi - lo)
+                lo, hi = max(lo, centre[k] - half), min(hi, centre[k] + half)
+            p[k] = float(lo + row[j] * (hi - lo))
+        for j, k in enumerate(ckeys):
+            opts = choices[k]
+            p[k] = opts[min(len(opts) - 1, int(row[len(keys) + j] * len(opts)))]
+        if centre is not None:
+            p.update({k: centre[k] for k in choices})
+        out.append(p)
+    return out
+
+
+def _score(folder: Path, spec: SweepSpec) -> list[dict]:
+    plan = plan_sweep(spec)
+    sf = SweepFolder(folder)
+    scored = []
+    for row in load_rows(sf, plan):
+        values = plan.values[row["index"]]
+        c = point_curves(sf, row["id"])
+        m = misfit(c["time"], c["fraction"], row["n0_light"])
+        per_seed = [misfit(c["time"], c["fraction"][s:s + 1], row["n0_light"])["misfit"]
+                    for s in range(c["fraction"].shape[0])]
+        m["misfit_seed_std"] = float(np.std(per_seed, ddof=1)) if len(per_seed) > 1 else math.nan
+        scored.append({"values": values, "id": row["id"], "gamma": row["gamma"], **m,
+                       "S_mean": row["S_mean"], "S_std": row["S_std"], "light_end_std": row["light_end_std"],
+                       "dark_end_std": row["dark_end_std"]})
+    return sorted(scored, key=lambda r: r["misfit"])
+
+
+def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2", *, points: int = 24,
+              seconds: float = 600.0, seeds: int = 4, coarse_seconds: float | None = None,
+              coarse_seeds: int = 1, coarse_fraction: float = 2 / 3, refine: int = 2, shrink: float = 0.25,
+              box: Mapping[str, tuple] | None = None, choices: Mapping[str, tuple] | None = None,
+              fixed: Mapping[str, Any] | None = None, seed: int = 0, sample_every: float = 5.0,
+              executor=None, max_replicas: int = 32, log: Callable[[str], None] | None = None,
+              result_path: str | Path | None = None, command=None, n_smooth: int | None = None,
+              n_rough: int | None = None, equilibration: float | None = None) -> dict:
+    """Coarse-to-fine search (module docstring); returns the result dict (also in calibration.json).
+
+    Args:
+        points: total parameter points (stage 1 gets ``coarse_fraction`` of them).
+        seconds, seeds: driven time [s] and seeds of stage 2; stage 1 uses ``coarse_seconds``
+            (default seconds / 2) and ``coarse_seeds``.
+        refine: how many stage-1 points stage 2 refines around.
+        shrink: width of the refinement box as a fraction of the full box.
+        box, choices: replace :data:`DEFAULT_BOX` / :data:`DEFAULT_CHOICES`; fixed: overrides
+            for every point (a key fixed here is taken out of the box and the choices).
+        n_smooth, n_rough, equilibration: replace the scenario's (small values for smoke tests).
+        result_path: also write the small result JSON here (``{"name", "how", "overrides", ...}``,
+            what ``taichi_seg.analysis.report.load_calibration`` reads).
+    """
+    log = log or (lambda s: print(s, file=sys.stderr, flush=True))
+    box = dict(DEFAULT_BOX if box is None else box)
+    choices = dict(DEFAULT_CHOICES if choices is None else choices)
+    fixed = dict(fixed or {})
+    for k in fixed:
+        box.pop(k, None)
+        choices.pop(k, None)
+    if points < 2:
+        raise ConfigError("--points must be at least 2 (one per stage)")
+    n1 = max(1, min(points - 1, int(round(points * coarse_fraction))))
+    n2 = points - n1
+    refine = max(1, min(refine, n1, n2))
+    coarse_seconds = coarse_seconds or seconds / 2.0
+    if "numerics.dt" not in fixed:
+        # one dt for both stages (it is baked into the kernels): t_c / 50 at the box's largest e
+        from ..scenarios import resolve
+
+        e_max = max(box.get("contact.restitution", (0.0, 0.0))[1], 0.0) or None
+        base = resolve(scenario, replicas=1, overrides=fixed).params()
+        if e_max is not None:
+            base = base.with_overrides({"contact.restitution": max(e_max, base.contact.restitution)})
+        fixed["numerics.dt"] = float(base.dt)
+    out = Path(out)
+    t0 = _time.perf_counter()
+    common = dict(scenario=scenario, seed=seed, sample_every=sample_every, overrides=fixed,
+                  max_replicas=max_replicas, n_smooth=n_smooth, n_rough=n_rough, equilibration=equilibration)
+    cost1 = n1 * coarse_seeds * coarse_seconds
+    cost2 = n2 * seeds * seconds
+    log(f"calibrate: stage 1 {n1} points x {coarse_seeds} seeds x {coarse_seconds:g} s, stage 2 {n2} points x "
+        f"{seeds} seeds x {seconds:g} s ({cost1 + cost2:.0f} replica-seconds simulated)")
+    stage1 = _sample(box, choices, n1, seed)
+    spec1 = SweepSpec(points=tuple(stage1), seeds=coarse_seeds, seconds=coarse_seconds, **common)
+    run_sweep(spec1, out / "stage1", executor, log=log, command=command)
+    scored1 = _score(out / "stage1", spec1)
+    if not scored1:
+        raise ConfigError("calibrate: stage 1 produced no finished point")
+    parents = [r["values"] for r in scored1[:refine]]
+    stage2: list[dict] = []
+    per_parent = [n2 // refine + (1 if i < n2 % refine else 0) for i in range(refine)]
+    for i, (parent, k) in enumerate(zip(parents, per_parent)):
+        stage2.append(dict(parent))
+        if k > 1:
+            stage2 += _sample(box, choices, k - 1, seed + 1 + i, centre=parent, shrink=shrink)
+    spec2 = SweepSpec(points=tuple(stage2), seeds=seeds, seconds=seconds, **common)
+    run_sweep(spec2, out / "stage2", executor, log=log, command=command)
+    scored2 = _score(out / "stage2", spec2)
+    best = scored2[0] if scored2 else scored1[0]
+    wall = _time.perf_counter() - t0
+    best_plan = plan_sweep(spec2 if scored2 else spec1)
+    overrides = dict(fixed)
+    overrides.update(best_plan.overrides[best_plan.ids.index(best["id"])])
+    verdict = ("matches the paper within the tolerance" if best["matches"] else
+               "no point in the box comes close to the paper's outcome" if best["misfit"] > 0.3 else
+               "the best point is near but does not match the paper's outcome")
+    result = {
+        "name": "calibrated (search of MODEL.md 10a box)",
+        "verdict": verdict,
+        "matches": best["matches"],
+        "overrides": overrides,
+        "values": best["values"],
+        "gamma": best["gamma"],
+        "misfit": best["misfit"], "misfit_seed_std": best["misfit_seed_std"],
+        "light_rms": best["light_rms"], "dark_end": best["dark_end"], "dark_end_std": best["dark_end_std"],
+        "light_end": best["light_end"], "light_end_std": best["light_end_std"],
+        "paper_light_end": best["paper_light_end"], "S_mean": best["S_mean"], "S_std": best["S_std"],
+        "how": (f"taichi-seg calibrate {scenario}: stage 1 scrambled Sobol sample of {n1} points "
+                f"({coarse_seeds} seed(s), {coarse_seconds:g} s), stage 2 {n2} points ({seeds} seeds, {seconds:g} s) "
+                f"= the best {refine} of stage 1 plus points in a box {shrink:g} as wide around each; misfit = "
+                f"rms(f_l(t) - paper fit) + max(0, {DARK_TARGET} - f_d(T)); seeds from {seed}; "
+                f"wall {wall:.0f} s"),
+        "search": {"box": {k: list(v) for k, v in box.items()}, "choices": {k: list(v) for k, v in choices.items()},
+                   "fixed": fixed, "points": points, "stage1_points": n1, "stage2_points": n2,
+                   "seconds": seconds, "coarse_seconds": coarse_seconds, "seeds": seeds,
+                   "coarse_seeds": coarse_seeds, "refine": refine, "shrink": shrink, "seed": seed,
+                   "sample_every": sample_every, "replica_seconds": cost1 + cost2, "wall_seconds": wall,
+                   "folder": str(out)},
+        "stage1_top": scored1[:5], "stage2": scored2,
+        "paper": {"b": PAPER["c2"]["b"], "c": PAPER["c2"]["c"], "dark_target": DARK_TARGET,
+                  "light_tolerance": LIGHT_TOLERANCE},
+    }
+    text = json.dumps(result, indent=1, default=str) + "\n"
+    (out / "calibration.json").write_text(text)
+    if result_path is not None:
+        Path(result_path).write_text(text)
+    log(f"calibrate: best misfit {best['misfit']:.3f} (light rms {best['light_rms']:.3f}, dark left "
+        f"{best['dark_end']:.2f}) -> {verdict}; {wall:.0f} s wall")
+    return result
+
+
+__all__ = ["DEFAULT_BOX", "DEFAULT_CHOICES", "calibrate", "misfit"]

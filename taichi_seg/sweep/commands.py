@@ -1,0 +1,168 @@
+"""Subcommands ``sweep``, ``calibrate`` and ``threshold`` of the ``taichi-seg`` command.
+
+Argument parsing only; the work is in :mod:`.core`, :mod:`.calibrate` and :mod:`.threshold`.
+``sweep`` and ``calibrate`` print their folder on stdout when done; progress goes to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+from ..errors import ConfigError
+from ..params import parse_override
+
+
+def _overrides(items) -> dict:
+    return dict(parse_override(t) for t in items or ())
+
+
+def _stamp() -> str:
+    return datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+
+
+def _executor(args):
+    from .executors import make_executor
+
+    return make_executor(args.executor, args.workers, args.scheduler)
+
+
+def _add_execution(p) -> None:
+    p.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local worker processes (default) or a dask.distributed cluster")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (default: a LocalCluster)")
+    p.add_argument("--workers", type=int, default=2, help="local processes or LocalCluster workers (default 2)")
+    p.add_argument("--max-replicas", type=int, default=32, help="most replicas in one Simulation (default 32)")
+    p.add_argument("--sample-every", type=float, default=5.0, help="count sampling interval [s] (default 5)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first seed replica (default 0)")
+    p.add_argument("--n-smooth", type=int, help="smooth spheres per replica (default: the scenario's)")
+    p.add_argument("--n-rough", type=int, help="rough spheres per replica (default: the scenario's)")
+    p.add_argument("--equilibration", type=float, help="settling time [s] (default: the scenario's)")
+
+
+def cmd_sweep(args) -> int:
+    from .core import SweepSpec, run_sweep
+    from .grid import parse_axis
+
+    if not args.grid:
+        raise ConfigError("sweep needs at least one --grid key=lo:hi:n")
+    spec = SweepSpec(args.scenario, axes=tuple(parse_axis(g) for g in args.grid), seeds=args.seeds, seed=args.seed,
+                     seconds=args.seconds, sample_every=args.sample_every, equilibration=args.equilibration,
+                     overrides=_overrides(args.set), n_smooth=args.n_smooth, n_rough=args.n_rough,
+                     max_replicas=args.max_replicas, arch=args.arch)
+    out = args.out or Path("recordings") / "sweeps" / f"{Path(args.scenario).stem}-{_stamp()}"
+    path = run_sweep(spec, out, _executor(args), command=["taichi-seg", *sys.argv[1:]],
+                     figures=not args.no_figures)
+    print(path)
+    return 0
+
+
+def _ranges(items) -> dict:
+    out = {}
+    for text in items or ():
+        key, _, raw = text.partition("=")
+        try:
+            lo, hi = (float(v) for v in raw.split(":"))
+        except ValueError:
+            raise ConfigError(f"--range '{text}' must look like key=lo:hi") from None
+        out[key.strip()] = (lo, hi)
+    return out
+
+
+def _choices(items) -> dict:
+    out = {}
+    for text in items or ():
+        key, _, raw = text.partition("=")
+        vals = tuple(parse_override(f"{key}={v.strip()}")[1] for v in raw.split(",") if v.strip())
+        if not vals:
+            raise ConfigError(f"--choices '{text}' must look like key=a,b")
+        out[key.strip()] = vals
+    return out
+
+
+def cmd_calibrate(args) -> int:
+    from .calibrate import DEFAULT_BOX, DEFAULT_CHOICES, calibrate
+
+    box = dict(DEFAULT_BOX)
+    box.update(_ranges(args.range))
+    choices = dict(DEFAULT_CHOICES)
+    choices.update(_choices(args.choices))
+    out = args.out or Path("recordings") / "sweeps" / f"calibrate-{Path(args.scenario).stem}-{_stamp()}"
+    result = calibrate(args.scenario, out, points=args.points, seconds=args.seconds, seeds=args.seeds,
+                       coarse_seconds=args.coarse_seconds, coarse_seeds=args.coarse_seeds,
+                       coarse_fraction=args.coarse_fraction, refine=args.refine, shrink=args.shrink, box=box,
+                       choices=choices, fixed=_overrides(args.fix), seed=args.seed, sample_every=args.sample_every,
+                       executor=_executor(args), max_replicas=args.max_replicas, result_path=args.result,
+                       command=["taichi-seg", *sys.argv[1:]], n_smooth=args.n_smooth, n_rough=args.n_rough,
+                       equilibration=args.equilibration)
+    print(f"{result['verdict']}: misfit {result['misfit']:.3f} (light rms {result['light_rms']:.3f}, "
+          f"dark left {result['dark_end']:.2f}, light left {result['light_end']:.2f}); "
+          f"{json.dumps(result['overrides'])}", file=sys.stderr)
+    print(out)
+    return 0
+
+
+def cmd_threshold(args) -> int:
+    from .grid import parse_axis
+    from .threshold import lone_sphere_thresholds, threshold_text
+
+    gammas = parse_axis(f"drive.gamma={args.gamma}").values
+    result = lone_sphere_thresholds(args.scenario, gammas, seconds=args.seconds, starts=args.starts,
+                                    overrides=_overrides(args.set), arch=args.arch, seed=args.seed)
+    print(threshold_text(result))
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=1) + "\n")
+    return 0
+
+
+def add_subcommands(subparsers) -> None:
+    p = subparsers.add_parser("sweep", help="batched parameter sweep: segregation map, escape fits, report",
+                              formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("scenario", help="scenario name or path (c2)")
+    p.add_argument("--grid", action="append", metavar="KEY=LO:HI:N",
+                   help="swept key (repeat); also KEY=a,b,c; drive.gamma sweeps Gamma via the amplitude")
+    p.add_argument("--seeds", type=int, default=4, help="seeds per point")
+    p.add_argument("--seconds", type=float, default=600.0, help="driven time [s]")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="fixed override for every point")
+    p.add_argument("--out", help="sweep folder (resumed if it holds the same sweep)")
+    p.add_argument("--arch", default="cpu", help="cpu or cuda")
+    p.add_argument("--no-figures", action="store_true", help="skip figures and report")
+    _add_execution(p)
+    p.set_defaults(func=cmd_sweep)
+
+    p = subparsers.add_parser("calibrate", help="search the paper's uncertainties and open choices for its C2 outcome",
+                              formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("scenario", help="scenario to calibrate (c2)")
+    p.add_argument("--points", type=int, default=24, help="parameter points in all (budget)")
+    p.add_argument("--seconds", type=float, default=600.0, help="driven time of the fine stage [s] (budget)")
+    p.add_argument("--seeds", type=int, default=4, help="seeds of the fine stage (budget)")
+    p.add_argument("--coarse-seconds", type=float, help="driven time of the coarse stage [s] (default seconds/2)")
+    p.add_argument("--coarse-seeds", type=int, default=1, help="seeds of the coarse stage")
+    p.add_argument("--coarse-fraction", type=float, default=2 / 3, help="share of the points in the coarse stage")
+    p.add_argument("--refine", type=int, default=2, help="coarse points the fine stage refines around")
+    p.add_argument("--shrink", type=float, default=0.25, help="width of the refinement box (fraction of the box)")
+    p.add_argument("--fix", action="append", metavar="KEY=VALUE", help="fix a key (taken out of the search)")
+    p.add_argument("--range", action="append", metavar="KEY=LO:HI", help="set or add a continuous range")
+    p.add_argument("--choices", action="append", metavar="KEY=A,B", help="set or add a discrete choice")
+    p.add_argument("--out", help="calibration folder (stage1/, stage2/, calibration.json)")
+    p.add_argument("--result", help="also write the result JSON here")
+    _add_execution(p)
+    p.set_defaults(func=cmd_calibrate)
+
+    p = subparsers.add_parser("threshold", help="lone-sphere escape threshold in Gamma for each species",
+                              formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("scenario", help="scenario (c2)")
+    p.add_argument("--gamma", default="0.09:0.14:11", help="Gamma values lo:hi:n or a,b,c")
+    p.add_argument("--seconds", type=float, default=60.0, help="time given to each sphere [s]")
+    p.add_argument("--starts", type=int, default=1, help="starting places (1: against the left wall)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="parameter override")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starting places")
+    p.add_argument("--arch", default="cpu", help="cpu or cuda")
+    p.add_argument("--json", help="write the result as JSON here")
+    p.set_defaults(func=cmd_threshold)
+
+
+__all__ = ["add_subcommands"]

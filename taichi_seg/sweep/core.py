@@ -1,0 +1,336 @@
+"""Run a sweep into a sweep folder, resumably, and write its table, figures and report.
+
+Sweep folder::
+
+    sweep.json          the spec (scenario, axes, seeds, seconds, overrides, pinned dt), provenance,
+                        status and the list of points of the current grid
+    points/<id>.json    one finished point: its overrides, row of the table, wall time, status
+    points/<id>.npz     its counts: time (T,), n_left (S, 2, T), n0 (S, 2), seeds (S,)
+    sweep.csv           one row per finished point of the grid (:mod:`.summary`)
+    fig_heatmap.png     S over two swept keys;  fig_escape_panels.png  escape curves of a few points
+    report.md           the table's answers: Gamma window with S > 0.5, smallest mu_r ratio
+
+A point is written as soon as its batch returns, so a killed sweep keeps what it finished, and
+running the same sweep again (same scenario, seconds, seeds, sampling, overrides) skips the
+points already there; a grid that differs only in its points extends the folder.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import sys
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, TaichiSegError
+from . import batch as _batch
+from .grid import batches, expand, point_id, resolve_point
+from .summary import summarize_point
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What a sweep runs. Times in seconds; overrides in SI units.
+
+    Attributes:
+        scenario: scenario name or path (``"c2"``).
+        axes: the swept keys (:class:`Axis`); ``points`` (explicit override dicts) may be given
+            instead or as well (the calibration does).
+        seeds: seeds per point; seed k of every point is ``seed + k``.
+        seconds, sample_every, equilibration: driven time, sampling interval, settling time.
+        overrides: fixed overrides for every point (applied before the point's own).
+        n_smooth, n_rough: sphere counts (None: the scenario's).
+        max_replicas: most replicas in one Simulation (one batch).
+        arch: "cpu" or "cuda"; mode: engine mode.
+    """
+
+    scenario: str = "c2"
+    axes: tuple = ()
+    points: tuple = ()
+    seeds: int = 4
+    seed: int = 0
+    seconds: float = 600.0
+    sample_every: float = 5.0
+    equilibration: float | None = None
+    overrides: dict = field(default_factory=dict)
+    n_smooth: int | None = None
+    n_rough: int | None = None
+    max_replicas: int = 32
+    arch: str = "cpu"
+    mode: str = "auto"
+
+    def run_settings(self) -> dict:
+        """What must match for a folder to be resumed (everything but the grid and batching)."""
+        return {"scenario": self.scenario, "seeds": self.seeds, "seed": self.seed, "seconds": self.seconds,
+                "sample_every": self.sample_every, "equilibration": self.equilibration,
+                "overrides": {k: self.overrides[k] for k in sorted(self.overrides)},
+                "n_smooth": self.n_smooth, "n_rough": self.n_rough}
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(type(x))
+
+
+def _write_json(path: Path, data) -> None:
+    from ..recording import atomic_write_text
+
+    atomic_write_text(path, json.dumps(data, indent=1, default=_json_default, allow_nan=True) + "\n")
+
+
+@dataclass
+class Plan:
+    """A resolved sweep: points with their overrides, ids, Params and the pinned time step."""
+
+    spec: SweepSpec
+    overrides: list  #: per point: {dotted: value} (fixed overrides are not repeated)
+    values: list  #: per point: the swept values as given (``drive.gamma`` kept)
+    ids: list
+    params: list
+    common: dict  #: overrides for every replica (the spec's plus the pinned numerics.dt)
+    axis_keys: list
+
+
+def plan_sweep(spec: SweepSpec) -> Plan:
+    """Resolve and validate every point before anything runs (bad keys fail here)."""
+    from ..scenarios import resolve
+
+    if spec.seeds < 1:
+        raise ConfigError(f"--seeds must be >= 1 (got {spec.seeds})")
+    base_plan = resolve(spec.scenario, seconds=spec.seconds, replicas=1, seed=spec.seed, overrides=spec.overrides,
+                        n_smooth=spec.n_smooth, n_rough=spec.n_rough, sample_every=spec.sample_every,
+                        equilibration=spec.equilibration, snapshot_times=[])
+    base = base_plan.params()
+    values = expand(spec.axes) if spec.axes else []
+    values += [dict(p) for p in spec.points]
+    if not values:
+        values = [{}]
+    overrides = [resolve_point(v, base) for v in values]
+    params = [base.with_overrides(o) for o in overrides]
+    common = dict(spec.overrides)
+    if "numerics.dt" not in common:
+        # one time step for every replica (MODEL.md 7: t_c / 50 of the stiffest-damped point)
+        common["numerics.dt"] = float(min(p.dt for p in params))
+        params = [p.with_overrides({"numerics.dt": common["numerics.dt"]}) for p in params]
+    ids = [point_id(o) for o in overrides]
+    seen = {}
+    for i, pid in enumerate(ids):
+        if pid in seen:
+            raise ConfigError(f"points {seen[pid]} and {i} of the sweep are the same parameters ({overrides[i]})")
+        seen[pid] = i
+    axis_keys = [a.key for a in spec.axes] or sorted({k for v in values for k in v})
+    return Plan(spec, overrides, values, ids, params, common, axis_keys)
+
+
+class SweepFolder:
+    """The files of one sweep (module docstring)."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.points = self.path / "points"
+
+    def done(self) -> set[str]:
+        out = set()
+        if self.points.is_dir():
+            for f in self.points.glob("*.json"):
+                try:
+                    if json.loads(f.read_text()).get("status") == "completed" and f.with_suffix(".npz").exists():
+                        out.add(f.stem)
+                except (OSError, json.JSONDecodeError):
+                    continue
+        return out
+
+    def read_point(self, pid: str) -> tuple[dict, dict]:
+        meta = json.loads((self.points / f"{pid}.json").read_text())
+        with np.load(self.points / f"{pid}.npz") as z:
+            arrays = {k: z[k] for k in z.files}
+        return meta, arrays
+
+    def write_point(self, pid: str, meta: dict, arrays: Mapping[str, np.ndarray]) -> None:
+        from ..recording import atomic_savez
+
+        self.points.mkdir(parents=True, exist_ok=True)
+        atomic_savez(self.points / f"{pid}.npz", arrays)
+        _write_json(self.points / f"{pid}.json", meta)  # last: its presence marks the point done
+
+
+def _open_folder(out: Path, plan: Plan, executor_info: dict, command) -> SweepFolder:
+    from ..recording import _utc_now, git_revision, versions
+
+    folder = SweepFolder(out)
+    manifest_path = folder.path / "sweep.json"
+    settings = json.loads(json.dumps(plan.spec.run_settings(), default=_json_default))
+    if manifest_path.exists():
+        old = json.loads(manifest_path.read_text())
+        if old.get("run_settings") != settings:
+            diff = [k for k in settings if old.get("run_settings", {}).get(k) != settings[k]]
+            raise TaichiSegError(f"{folder.path} holds a sweep with other settings ({', '.join(diff)}); "
+                                 f"use another --out")
+        manifest = old
+    else:
+        folder.path.mkdir(parents=True, exist_ok=True)
+        manifest = {"kind": "sweep", "run_settings": settings, "created": _utc_now()}
+    manifest.update({
+        "axes": [{"key": a.key, "values": list(a.values)} for a in plan.spec.axes],
+        "axis_keys": plan.axis_keys, "common_overrides": plan.common,
+        "points": [{"id": i, "values": v, "overrides": o} for i, v, o in zip(plan.ids, plan.values, plan.overrides)],
+        "max_replicas": plan.spec.max_replicas, "arch": plan.spec.arch, "mode": plan.spec.mode,
+        "executor": executor_info, "versions": versions(), "git_revision": git_revision(),
+        "command": list(command) if command else None, "status": "running", "updated": _utc_now(),
+    })
+    _write_json(manifest_path, manifest)
+    return folder
+
+
+def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[str], None] | None = None,
+              command: Sequence[str] | None = None, figures: bool = True) -> Path:
+    """Run every point of ``spec`` not yet in ``out`` and write sweep.csv, figures and report.md.
+
+    Args:
+        spec: the sweep.
+        out: the sweep folder (created; resumed when it holds the same sweep).
+        executor: :class:`~taichi_seg.sweep.executors.LocalExecutor` (default, 2 workers) or
+            :class:`~taichi_seg.sweep.executors.DaskExecutor`.
+        log: progress messages (default: stderr).
+        command: argv to record.
+        figures: write the figures and the report.
+
+    Returns:
+        The sweep folder.
+    """
+    from ..recording import _utc_now
+    from .executors import LocalExecutor
+
+    log = log or (lambda s: print(s, file=sys.stderr, flush=True))
+    executor = executor or LocalExecutor(2)
+    plan = plan_sweep(spec)
+    folder = _open_folder(Path(out), plan, executor.describe(), command)
+    done = folder.done()
+    todo = [i for i, pid in enumerate(plan.ids) if pid not in done]
+    log(f"sweep: {len(plan.ids)} points x {spec.seeds} seeds, {len(plan.ids) - len(todo)} already done, "
+        f"{len(todo)} to run; dt = {plan.common['numerics.dt']:.4g} s")
+    groups = batches([plan.params[i] for i in todo], spec.seeds, spec.max_replicas,
+                     min_batches=getattr(executor, "workers", 1))
+    groups = [[todo[j] for j in g] for g in groups]
+    tasks = []
+    for g in groups:
+        reps = [{"point": plan.ids[i], "overrides": plan.overrides[i], "seed": spec.seed + k}
+                for i in g for k in range(spec.seeds)]
+        tasks.append(_batch.task(spec.scenario, reps, seconds=spec.seconds, sample_every=spec.sample_every,
+                                 equilibration=_equilibration(spec), overrides=plan.common,
+                                 n_smooth=spec.n_smooth, n_rough=spec.n_rough, arch=spec.arch, mode=spec.mode))
+    t0 = _time.perf_counter()
+    failures = []
+    for k, (bi, result) in enumerate(executor.map(_batch.run_batch, tasks)):
+        _record(folder, plan, groups[bi], result)
+        if result["error"]:
+            failures.append(result["error"])
+        log(f"sweep: batch {k + 1}/{len(tasks)} ({len(groups[bi])} points, {len(groups[bi]) * spec.seeds} replicas) "
+            f"in {result['wall_seconds']:.1f} s" + (f"; FAILED: {result['error']}" if result["error"] else ""))
+    log(f"sweep: ran {len(tasks)} batches in {_time.perf_counter() - t0:.1f} s wall")
+    rows = write_table(folder, plan)
+    if figures:
+        from .figures import escape_panels, heatmap
+        from .report import write_report
+
+        heatmap(folder, plan, rows)
+        escape_panels(folder, plan, rows)
+        write_report(folder, plan, rows)
+    manifest = json.loads((folder.path / "sweep.json").read_text())
+    complete = len(folder.done() & set(plan.ids)) == len(plan.ids)
+    manifest.update(status="completed" if complete else "failed", updated=_utc_now(),
+                    reason=None if complete else "; ".join(failures) or "points missing")
+    _write_json(folder.path / "sweep.json", manifest)
+    return folder.path
+
+
+def _equilibration(spec: SweepSpec) -> float:
+    if spec.equilibration is not None:
+        return float(spec.equilibration)
+    from ..scenarios import load_scenario
+
+    return load_scenario(spec.scenario).equilibration
+
+
+def _record(folder: SweepFolder, plan: Plan, members: Sequence[int], result: Mapping) -> None:
+    """Store each point of a finished batch (a failed batch stores its points as failed)."""
+    t = np.asarray(result["time"], float)
+    for i in members:
+        pid = plan.ids[i]
+        reps = [r for r in result["replicas"] if r["point"] == pid]
+        n_left = np.asarray([r["n_left"] for r in reps], float)
+        n0 = np.asarray([r["n0"] for r in reps], float)
+        meta = {"id": pid, "values": plan.values[i], "overrides": plan.overrides[i],
+                "seeds": [r["seed"] for r in reps], "batch_wall_seconds": result["wall_seconds"],
+                "batch_replicas": len(result["replicas"]), "dt": result["dt"], "host": result.get("host")}
+        if result["error"]:
+            meta.update(status="failed", reason=result["error"])
+        else:
+            meta.update(status="completed", row=summarize_point(t, n_left, n0, plan.params[i]))
+        folder.write_point(pid, meta, {"time": t, "n_left": n_left, "n0": n0,
+                                       "seeds": np.asarray(meta["seeds"])})
+
+
+#: Columns of sweep.csv after the swept keys.
+COLUMNS = ("gamma", "mu_r_ratio", "seeds", "end_time", "n0_light", "n0_dark", "b", "b_err", "b_seed_std",
+           "c", "c_err", "c_seed_std", "light_end_mean", "light_end_std", "dark_end_mean", "dark_end_std",
+           "S_mean", "S_std", "S_sem")
+
+
+def load_rows(folder: SweepFolder, plan: Plan) -> list[dict]:
+    """Rows of the finished points of the plan, in grid order (swept values + :data:`COLUMNS`)."""
+    done = folder.done()
+    rows = []
+    for idx, (pid, values) in enumerate(zip(plan.ids, plan.values)):
+        if pid not in done:
+            continue
+        meta, _ = folder.read_point(pid)
+        row = {"index": idx, "id": pid}
+        for k in plan.axis_keys:
+            row[k] = values.get(k, plan.overrides[idx].get(k))
+        row.update(meta["row"])
+        rows.append(row)
+    return rows
+
+
+def write_table(folder: SweepFolder, plan: Plan) -> list[dict]:
+    """Write sweep.csv (one row per finished point) and return the rows."""
+    from ..recording import atomic_write_text
+
+    rows = load_rows(folder, plan)
+    header = ["index", "id", *plan.axis_keys, *COLUMNS]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow([_fmt(r.get(k)) for k in header])
+    atomic_write_text(folder.path / "sweep.csv", buf.getvalue())
+    return rows
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else repr(v)
+    return "" if v is None else str(v)
+
+
+def point_curves(folder: SweepFolder, pid: str) -> dict:
+    """time (T,), fractions left (S, 2, T) of one finished point."""
+    _, a = folder.read_point(pid)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = a["n_left"] / a["n0"][:, :, None]
+    return {"time": a["time"], "fraction": frac, "n_left": a["n_left"], "n0": a["n0"]}
+
+
+__all__ = ["COLUMNS", "Plan", "SweepFolder", "SweepSpec", "load_rows", "plan_sweep", "point_curves",
+           "run_sweep", "write_table"]

@@ -1,0 +1,113 @@
+"""Where sweep batches run: this process, local worker processes, or a dask.distributed cluster.
+
+An executor maps :func:`taichi_seg.sweep.batch.run_batch` over task dicts and yields
+``(index, result)`` as batches finish, so the sweep folder records each point as soon as it is
+done (and a killed sweep keeps them).
+
+- :class:`LocalExecutor` (default, ``workers=2``): one Simulation uses one core here (the serial
+  engine mode is the fastest on a small CPU and Taichi's thread pool does not split a loop over a
+  handful of replicas), so the way to use several cores is several processes. Workers are started
+  with the "spawn" method (a fresh interpreter; Taichi must not be forked after ``ti.init``) and
+  each initialises Taichi itself. ``workers=1`` runs in this process.
+- :class:`DaskExecutor`: submits batches to the scheduler at ``address``, or to a
+  ``LocalCluster`` (``workers`` processes, one thread each) when no address is given. CPU or GPU
+  workers alike: the task names its arch. dask is an optional extra: ``pip install
+  taichi-seg[cluster]``.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+from typing import Callable, Iterator, Sequence
+
+from ..errors import TaichiSegError
+
+
+class LocalExecutor:
+    """Batches in ``workers`` spawned processes (or in this process when ``workers <= 1``)."""
+
+    name = "local"
+
+    def __init__(self, workers: int = 2):
+        if workers < 1:
+            raise TaichiSegError(f"--workers must be >= 1 (got {workers})")
+        self.workers = int(workers)
+
+    def map(self, fn: Callable[[dict], dict], tasks: Sequence[dict]) -> Iterator[tuple[int, dict]]:
+        if self.workers == 1 or len(tasks) <= 1:
+            for i, t in enumerate(tasks):
+                yield i, fn(t)
+            return
+        ctx = multiprocessing.get_context("spawn")
+        with cf.ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), mp_context=ctx) as pool:
+            futures = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
+            try:
+                for fut in cf.as_completed(futures):
+                    yield futures[fut], fut.result()
+            except BaseException:
+                for fut in futures:
+                    fut.cancel()
+                raise
+
+    def describe(self) -> dict:
+        return {"executor": self.name, "workers": self.workers}
+
+
+def dask_available() -> bool:
+    """Whether dask.distributed can be imported."""
+    try:
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class DaskExecutor:
+    """Batches as dask.distributed tasks on ``address`` or on a fresh LocalCluster."""
+
+    name = "dask"
+
+    def __init__(self, address: str | None = None, workers: int = 2):
+        if not dask_available():
+            raise TaichiSegError("--executor dask needs dask.distributed: pip install 'taichi-seg[cluster]'")
+        self.address = address
+        self.workers = int(workers)
+
+    def map(self, fn: Callable[[dict], dict], tasks: Sequence[dict]) -> Iterator[tuple[int, dict]]:
+        from dask.distributed import Client, LocalCluster, as_completed
+
+        cluster = None
+        if self.address:
+            client = Client(self.address)
+        else:
+            cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        try:
+            futures = [client.submit(fn, t, pure=False, key=f"taichi-seg-batch-{i}-{id(t)}")
+                       for i, t in enumerate(tasks)]
+            index = {f.key: i for i, f in enumerate(futures)}
+            for fut in as_completed(futures):
+                yield index[fut.key], fut.result()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+    def describe(self) -> dict:
+        return {"executor": self.name, "scheduler": self.address or "LocalCluster", "workers": self.workers}
+
+
+def make_executor(kind: str = "local", workers: int = 2, scheduler: str | None = None):
+    """``"local"`` -> :class:`LocalExecutor`, ``"dask"`` -> :class:`DaskExecutor`."""
+    if kind == "local":
+        if scheduler:
+            raise TaichiSegError("--scheduler goes with --executor dask")
+        return LocalExecutor(workers)
+    if kind == "dask":
+        return DaskExecutor(scheduler, workers)
+    raise TaichiSegError(f"unknown executor '{kind}' (choose from local, dask)")
+
+
+__all__ = ["DaskExecutor", "LocalExecutor", "dask_available", "make_executor"]

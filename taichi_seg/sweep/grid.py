@@ -1,0 +1,137 @@
+"""Sweep grids: ``--grid key=lo:hi:n`` axes, their product as parameter points, and batching.
+
+An axis is a dotted parameter key with its values: ``drive.amplitude=0.010:0.030:9`` (nine evenly
+spaced values, ends included), ``substrate.rolling_friction=force,deceleration`` (a list; each
+item read as a TOML literal, bare words as strings) or ``contact.restitution=0.9`` (one value).
+The pseudo-key ``drive.gamma`` sweeps Gamma = A omega^2 / g [-] and is turned into
+``drive.amplitude`` [m] at the point's frequency, so a point is always a plain override dict.
+
+A point is the product of one value per axis; its id is a hash of its overrides, so a sweep folder
+recognises finished points whatever order they are listed in. :func:`batches` packs points x seeds
+into replica batches of one Simulation: replicas of one batch may differ only in
+:data:`taichi_seg.params.PER_REPLICA_KEYS` (with the same "mode" for keys that take a word or a
+number), so points are grouped by everything else first.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..params import GRAVITY, PER_REPLICA_KEYS, Params, parse_override
+
+#: Pseudo-key: Gamma = A omega^2 / g, converted to drive.amplitude at the point's frequency.
+GAMMA_KEY = "drive.gamma"
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept key and its values (SI units; words for choice keys)."""
+
+    key: str
+    values: tuple
+
+    @property
+    def numeric(self) -> bool:
+        return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in self.values)
+
+
+def parse_axis(text: str) -> Axis:
+    """Parse ``key=lo:hi:n``, ``key=a,b,c`` or ``key=v`` (values in SI units).
+
+    Raises:
+        ConfigError: malformed text, n < 1, or lo:hi:n with non-numbers.
+    """
+    if "=" not in text:
+        raise ConfigError(f"--grid '{text}' must look like key=lo:hi:n or key=a,b,c")
+    key, raw = (s.strip() for s in text.split("=", 1))
+    if not key or not raw:
+        raise ConfigError(f"--grid '{text}' needs a key and values")
+    if raw.count(":") == 2 and "," not in raw:
+        lo_s, hi_s, n_s = raw.split(":")
+        try:
+            lo, hi, n = float(lo_s), float(hi_s), int(n_s)
+        except ValueError:
+            raise ConfigError(f"--grid '{text}': lo:hi:n needs two numbers and an integer") from None
+        if n < 1 or not (math.isfinite(lo) and math.isfinite(hi)):
+            raise ConfigError(f"--grid '{text}': n must be >= 1 and lo, hi finite")
+        values = (lo,) if n == 1 else tuple(float(v) for v in np.linspace(lo, hi, n))
+        return Axis(key, values)
+    values = tuple(parse_override(f"{key}={item.strip()}")[1] for item in raw.split(",") if item.strip())
+    if not values:
+        raise ConfigError(f"--grid '{text}' has no values")
+    return Axis(key, values)
+
+
+def point_id(overrides: Mapping[str, Any]) -> str:
+    """Stable 10-hex-digit id of a parameter point (its overrides, keys sorted)."""
+    text = json.dumps({k: overrides[k] for k in sorted(overrides)}, sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:10]
+
+
+def resolve_point(values: Mapping[str, Any], base: Params) -> dict[str, Any]:
+    """Dotted overrides of one point: ``drive.gamma`` becomes ``drive.amplitude`` [m]."""
+    out = {k: v for k, v in values.items() if k != GAMMA_KEY}
+    if GAMMA_KEY in values:
+        freq = float(out.get("drive.frequency", base.drive.frequency))
+        omega = 2.0 * math.pi * freq
+        if omega <= 0:
+            raise ConfigError("drive.gamma needs a positive drive.frequency")
+        out["drive.amplitude"] = float(values[GAMMA_KEY]) * GRAVITY / omega**2
+    return out
+
+
+def expand(axes: Sequence[Axis]) -> list[dict[str, Any]]:
+    """Every combination of the axes' values, first axis slowest: a list of {key: value}."""
+    keys = [a.key for a in axes]
+    if len(set(keys)) != len(keys):
+        raise ConfigError(f"--grid names a key twice ({', '.join(keys)})")
+    return [dict(zip(keys, combo)) for combo in itertools.product(*(a.values for a in axes))]
+
+
+def batch_key(params: Params) -> str:
+    """What replicas of one Simulation must share: every non-per-replica key, and the mode
+    (word or number) of the per-replica keys that take either."""
+    from ..params import flat_dict
+
+    flat = flat_dict(params)
+    shared = {k: v for k, v in flat.items() if k not in PER_REPLICA_KEYS}
+    modes = {k: isinstance(flat[k], str) for k in PER_REPLICA_KEYS if k in flat}
+    return json.dumps({"shared": shared, "modes": modes}, sort_keys=True, default=str)
+
+
+def batches(point_params: Sequence[Params], seeds: int, max_replicas: int, min_batches: int = 1) -> list[list[int]]:
+    """Pack points (all seeds of a point together) into batches of compatible replicas.
+
+    Args:
+        point_params: the Params of each point.
+        seeds: seeds per point (replicas per point).
+        max_replicas: most replicas in one Simulation.
+        min_batches: split into at least this many batches (e.g. the number of workers), when
+            there are enough points.
+
+    Returns:
+        Lists of point indices; every point appears once.
+    """
+    groups: dict[str, list[int]] = {}
+    for i, p in enumerate(point_params):
+        groups.setdefault(batch_key(p), []).append(i)
+    per_batch = max(1, max_replicas // max(1, seeds))
+    n_points = len(point_params)
+    if n_points and min_batches > 1:
+        per_batch = min(per_batch, max(1, math.ceil(n_points / min_batches)))
+    out = []
+    for members in groups.values():
+        for k in range(0, len(members), per_batch):
+            out.append(members[k:k + per_batch])
+    return out
+
+
+__all__ = ["Axis", "GAMMA_KEY", "batch_key", "batches", "expand", "parse_axis", "point_id", "resolve_point"]

@@ -1,0 +1,169 @@
+"""Sweeps (issue 7): grids, batching, per-replica parameters, the sweep folder, resume, dask, CLI.
+
+Every simulation here is tiny (3 + 3 spheres, tenths of a second) so the file runs in well under a
+minute on two cores; the physics of the outcome is not tested here, only the machinery.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from taichi_seg.errors import ConfigError
+from taichi_seg.params import load_params
+from taichi_seg.sweep import batch
+from taichi_seg.sweep.core import SweepSpec, plan_sweep, run_sweep
+from taichi_seg.sweep.executors import DaskExecutor, LocalExecutor, dask_available
+from taichi_seg.sweep.grid import batches, expand, parse_axis, point_id, resolve_point
+from taichi_seg.sweep.summary import crossings
+
+TINY = dict(seconds=0.2, sample_every=0.05, equilibration=0.02, n_smooth=3, n_rough=3)
+
+
+def tiny_spec(**kw):
+    axes = kw.pop("axes", (parse_axis("drive.gamma=0.12,0.14"), parse_axis("species.rough.mu_r=0.003,0.005")))
+    return SweepSpec("c2", axes=axes, seeds=kw.pop("seeds", 2), **{**TINY, **kw})
+
+
+class CountingExecutor(LocalExecutor):
+    """In-process executor that remembers how many replicas it was given."""
+
+    def __init__(self):
+        super().__init__(1)
+        self.replicas = 0
+
+    def map(self, fn, tasks):
+        self.replicas += sum(len(t["replicas"]) for t in tasks)
+        yield from super().map(fn, tasks)
+
+
+# ---- grids (no Taichi) ---------------------------------------------------------------------------
+def test_parse_axis_forms():
+    a = parse_axis("drive.amplitude=0.010:0.030:5")
+    assert a.key == "drive.amplitude" and np.allclose(a.values, [0.01, 0.015, 0.02, 0.025, 0.03])
+    assert parse_axis("substrate.rolling_friction=force,deceleration").values == ("force", "deceleration")
+    assert parse_axis("hill.absorbing_right_wall=true,false").values == (True, False)
+    assert parse_axis("contact.restitution=0.9").values == (0.9,)
+    for bad in ("drive.amplitude", "drive.amplitude=1:2:x", "=1:2:3", "drive.amplitude=1:2:0"):
+        with pytest.raises(ConfigError):
+            parse_axis(bad)
+
+
+def test_gamma_pseudo_key_and_ids():
+    base = load_params("c2")
+    o = resolve_point({"drive.gamma": 0.13}, base)
+    assert set(o) == {"drive.amplitude"}
+    assert base.with_overrides(o).drive.gamma == pytest.approx(0.13, rel=1e-12)
+    pts = expand([parse_axis("drive.gamma=0.12,0.13"), parse_axis("species.rough.mu_r=1e-3,2e-3,3e-3")])
+    assert len(pts) == 6 and pts[0] == {"drive.gamma": 0.12, "species.rough.mu_r": 1e-3}
+    assert point_id({"a": 1, "b": 2}) == point_id({"b": 2, "a": 1}) != point_id({"a": 1, "b": 3})
+
+
+def test_batches_keep_incompatible_points_apart():
+    base = load_params("c2")
+    ps = [base.with_overrides(o) for o in (
+        {"drive.amplitude": 0.017}, {"drive.amplitude": 0.019},
+        {"substrate.rolling_friction": "force"}, {"contact.sphere_friction": 0.3})]
+    groups = batches(ps, seeds=2, max_replicas=32)
+    assert sorted(map(sorted, groups)) == [[0, 1], [2], [3]]
+    # at most max_replicas replicas per batch, and at least min_batches batches
+    assert all(len(g) * 2 <= 2 for g in batches(ps[:2], seeds=2, max_replicas=2))
+    assert len(batches(ps[:2], seeds=1, max_replicas=32, min_batches=2)) == 2
+
+
+def test_crossings_interpolate_with_seed_errors():
+    c = crossings([0.10, 0.12, 0.14, 0.16], [0.0, 1.0, 1.0, 0.0], [0.1, 0.1, 0.1, 0.1])
+    assert c["lo"] == pytest.approx(0.11) and c["hi"] == pytest.approx(0.15)
+    assert c["lo_min"] < c["lo"] < c["lo_max"] and c["hi_min"] < c["hi"] < c["hi_max"]
+    assert not crossings([1, 2], [0.1, 0.2], [0, 0])["found"]
+
+
+# ---- batches on the engine ------------------------------------------------------------------------
+def test_replica_with_own_parameters_equals_separate_run():
+    """Replica 1 of a batch (other drive, mu, e, wall e than replica 0) evolves bit for bit as a
+    batch that holds only it: per-replica parameters leak nothing between replicas."""
+    dt = {"numerics.dt": 9.0e-6}
+    a = {"point": "a", "overrides": {"drive.amplitude": 0.017, "contact.wall_restitution": 0.9}, "seed": 3}
+    b = {"point": "b", "seed": 3, "overrides": {
+        "drive.amplitude": 0.020, "species.smooth.mu_r": 1.6e-3, "species.rough.mu_k": 0.14,
+        "contact.restitution": 0.93, "contact.wall_restitution": 0.5, "hill.right_slope_factor": 8.0}}
+    kw = dict(seconds=0.25, sample_every=0.05, equilibration=0.02, overrides=dt, n_smooth=3, n_rough=3,
+              keep_state=True)
+    together = batch.run_batch(batch.task("c2", [a, b], **kw))
+    alone = batch.run_batch(batch.task("c2", [b], **kw))
+    assert together["error"] is None and alone["error"] is None
+    assert together["replicas"][1]["n_left"] == alone["replicas"][0]["n_left"]
+    np.testing.assert_array_equal(np.asarray(together["position"])[1], np.asarray(alone["position"])[0])
+    np.testing.assert_array_equal(np.asarray(together["velocity"])[1], np.asarray(alone["velocity"])[0])
+    # and the parameters did matter: replica 0 moved differently
+    assert not np.array_equal(np.asarray(together["position"])[0], np.asarray(together["position"])[1])
+
+
+def test_tiny_sweep_end_to_end_and_resume(tmp_path):
+    spec = tiny_spec()
+    ex = CountingExecutor()
+    out = run_sweep(spec, tmp_path / "sw", ex, log=lambda s: None)
+    assert ex.replicas == 8
+    rows = list(csv.DictReader(open(out / "sweep.csv")))
+    assert len(rows) == 4
+    for col in ("drive.gamma", "species.rough.mu_r", "gamma", "b", "b_err", "c", "c_err",
+                "light_end_mean", "dark_end_mean", "S_mean", "S_std"):
+        assert col in rows[0]
+    assert float(rows[0]["gamma"]) == pytest.approx(0.12)
+    for f in ("fig_heatmap.png", "fig_escape_panels.png", "report.md", "report.json"):
+        assert (out / f).exists(), f
+    assert "Gamma window" in (out / "report.md").read_text()
+    manifest = json.loads((out / "sweep.json").read_text())
+    assert manifest["status"] == "completed" and len(manifest["points"]) == 4
+
+    # resume: nothing left to run
+    ex2 = CountingExecutor()
+    run_sweep(spec, out, ex2, log=lambda s: None)
+    assert ex2.replicas == 0
+    # lose one point: only its seeds run again, and the table is whole again
+    plan = plan_sweep(spec)
+    (out / "points" / f"{plan.ids[2]}.json").unlink()
+    ex3 = CountingExecutor()
+    run_sweep(spec, out, ex3, log=lambda s: None, figures=False)
+    assert ex3.replicas == 2
+    assert len(list(csv.DictReader(open(out / "sweep.csv")))) == 4
+    # a folder with other run settings is refused
+    with pytest.raises(Exception, match="other settings"):
+        run_sweep(tiny_spec(seconds=0.3), out, CountingExecutor(), log=lambda s: None)
+
+
+@pytest.mark.skipif(not dask_available(), reason="dask.distributed is not installed (pip install 'taichi-seg[cluster]')")
+def test_dask_local_cluster_two_workers(tmp_path):
+    spec = tiny_spec(axes=(parse_axis("drive.gamma=0.12,0.14"),), seeds=1)
+    out = run_sweep(spec, tmp_path / "dask", DaskExecutor(None, workers=2), log=lambda s: None, figures=False)
+    ref = run_sweep(spec, tmp_path / "local", LocalExecutor(1), log=lambda s: None, figures=False)
+    got = list(csv.DictReader(open(out / "sweep.csv")))
+    want = list(csv.DictReader(open(ref / "sweep.csv")))
+    assert len(got) == 2 and got == want  # the same numbers, whoever ran them
+    hosts = {json.loads(p.read_text())["host"] for p in (out / "points").glob("*.json")}
+    assert hosts  # recorded where each point ran
+
+
+# ---- CLI --------------------------------------------------------------------------------------------
+def test_cli_sweep_threshold_calibrate(tmp_path, capsys):
+    from taichi_seg.cli import main
+
+    tiny = ["--n-smooth", "3", "--n-rough", "3", "--equilibration", "0.02", "--sample-every", "0.05", "--workers", "1"]
+    assert main(["sweep", "c2", "--grid", "drive.gamma=0.12,0.14", "--seeds", "1", "--seconds", "0.1",
+                 "--out", str(tmp_path / "s"), *tiny]) == 0
+    assert (tmp_path / "s" / "sweep.csv").exists()
+    assert main(["threshold", "c2", "--gamma", "0.12,0.14", "--seconds", "0.1", "--json",
+                 str(tmp_path / "t.json")]) == 0
+    th = json.loads((tmp_path / "t.json").read_text())
+    assert set(th["threshold"]) == {"smooth", "rough"} and len(th["gammas"]) == 2
+    assert main(["calibrate", "c2", "--points", "2", "--seconds", "0.1", "--coarse-seconds", "0.1", "--seeds", "1",
+                 "--choices", "substrate.rolling_friction=deceleration",
+                 "--choices", "substrate.rolling_friction_while_sliding=false",
+                 "--choices", "hill.absorbing_right_wall=false",
+                 "--out", str(tmp_path / "c"), "--result", str(tmp_path / "c.json"), *tiny]) == 0
+    res = json.loads((tmp_path / "c.json").read_text())
+    assert {"name", "how", "overrides", "misfit", "verdict"} <= set(res)
+    assert main(["sweep", "c2", "--seconds", "0.1"]) == 2  # no --grid: one-line error
