@@ -198,13 +198,13 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
     best = scored2[0] if scored2 else scored1[0]
     wall = _time.perf_counter() - t0
     best_plan = plan_sweep(spec2 if scored2 else spec1)
-    overrides = dict(fixed)
+    overrides = {k: v for k, v in fixed.items() if k != "numerics.dt"}  # dt: recorded, not shipped
     overrides.update(best_plan.overrides[best_plan.ids.index(best["id"])])
     verdict = ("matches the paper within the tolerance" if best["matches"] else
                "no point in the box comes close to the paper's outcome" if best["misfit"] > 0.3 else
                "the best point is near but does not match the paper's outcome")
     result = {
-        "name": "calibrated (search of MODEL.md 10a box)",
+        "name": "calibrated" if best["matches"] else "best of the calibration search (does not match the paper)",
         "verdict": verdict,
         "matches": best["matches"],
         "overrides": overrides,
@@ -219,6 +219,7 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
                 f"= the best {refine} of stage 1 plus points in a box {shrink:g} as wide around each; misfit = "
                 f"rms(f_l(t) - paper fit) + max(0, {DARK_TARGET} - f_d(T)); seeds from {seed}; "
                 f"wall {wall:.0f} s"),
+        "numerics_dt": fixed.get("numerics.dt"),
         "search": {"box": {k: list(v) for k, v in box.items()}, "choices": {k: list(v) for k, v in choices.items()},
                    "fixed": fixed, "points": points, "stage1_points": n1, "stage2_points": n2,
                    "seconds": seconds, "coarse_seconds": coarse_seconds, "seeds": seeds,

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing
+import uuid
 from typing import Callable, Iterator, Sequence
 
 from ..errors import TaichiSegError
@@ -85,7 +86,8 @@ class DaskExecutor:
                                    dashboard_address=None)
             client = Client(cluster)
         try:
-            futures = [client.submit(fn, t, pure=False, key=f"taichi-seg-batch-{i}-{id(t)}")
+            run = uuid.uuid4().hex[:8]  # unique keys on a shared scheduler
+            futures = [client.submit(fn, t, pure=False, key=f"taichi-seg-batch-{run}-{i}")
                        for i, t in enumerate(tasks)]
             index = {f.key: i for i, f in enumerate(futures)}
             for fut in as_completed(futures):
