@@ -15,7 +15,8 @@ c = 0.0003117 s^-1, N0 = 50) and very few dark ones. ``taichi-seg calibrate c2``
 Misfit of a point (seed means of the fractions left of the crest, samples after t = 0):
 ``rms_t(f_l(t) - f_paper(t)) + max(0, 0.8 - f_d(T))``, with f_paper the paper's fitted curve for
 the point's N_l0 and f_d(T) the dark fraction left at the end ("very few d cross", MODEL.md 10:
-N_d/N_d0 >= 0.8). A point "matches" when the light rms is <= 0.1 and f_d(T) >= 0.8.
+N_d/N_d0 >= 0.8). A point "matches" when the light rms is <= 0.1 and f_d(T) >= 0.8, and is "near"
+when the light rms is <= 0.15 and f_d(T) >= 0.7; otherwise nothing in the box comes close.
 
 Search, coarse to fine, each stage one batched sweep (so resumable, on any executor): stage 1 is a
 scrambled Sobol sample of the box (discrete choices drawn from extra Sobol dimensions) at a short
@@ -127,6 +128,15 @@ def _score(folder: Path, spec: SweepSpec) -> list[dict]:
     return sorted(scored, key=lambda r: r["misfit"])
 
 
+def _core_seconds(folder: Path) -> float:
+    """Core-seconds spent on a stage: each point's share of its batch's wall time."""
+    total = 0.0
+    for f in Path(folder).glob("points/*.json"):
+        m = json.loads(f.read_text())
+        total += m["batch_wall_seconds"] * len(m["seeds"]) / max(1, m["batch_replicas"])
+    return total
+
+
 def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2", *, points: int = 24,
               seconds: float = 600.0, seeds: int = 4, coarse_seconds: float | None = None,
               coarse_seeds: int = 1, coarse_fraction: float = 2 / 3, refine: int = 2, shrink: float = 0.25,
@@ -197,12 +207,14 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
     scored2 = _score(out / "stage2", spec2)
     best = scored2[0] if scored2 else scored1[0]
     wall = _time.perf_counter() - t0
+    core_seconds = _core_seconds(out / "stage1") + _core_seconds(out / "stage2")
     best_plan = plan_sweep(spec2 if scored2 else spec1)
     overrides = {k: v for k, v in fixed.items() if k != "numerics.dt"}  # dt: recorded, not shipped
     overrides.update(best_plan.overrides[best_plan.ids.index(best["id"])])
+    near = best["light_rms"] <= 1.5 * LIGHT_TOLERANCE and best["dark_end"] >= DARK_TARGET - 0.1
     verdict = ("matches the paper within the tolerance" if best["matches"] else
-               "no point in the box comes close to the paper's outcome" if best["misfit"] > 0.3 else
-               "the best point is near but does not match the paper's outcome")
+               "the best point is near but does not match the paper's outcome" if near else
+               "no point in the box comes close to the paper's outcome")
     result = {
         "name": "calibrated" if best["matches"] else "best of the calibration search (does not match the paper)",
         "verdict": verdict,
@@ -218,13 +230,14 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
                 f"({coarse_seeds} seed(s), {coarse_seconds:g} s), stage 2 {n2} points ({seeds} seeds, {seconds:g} s) "
                 f"= the best {refine} of stage 1 plus points in a box {shrink:g} as wide around each; misfit = "
                 f"rms(f_l(t) - paper fit) + max(0, {DARK_TARGET} - f_d(T)); seeds from {seed}; "
-                f"wall {wall:.0f} s"),
+                f"{core_seconds:.0f} core-seconds of batches"),
         "numerics_dt": fixed.get("numerics.dt"),
         "search": {"box": {k: list(v) for k, v in box.items()}, "choices": {k: list(v) for k, v in choices.items()},
                    "fixed": fixed, "points": points, "stage1_points": n1, "stage2_points": n2,
                    "seconds": seconds, "coarse_seconds": coarse_seconds, "seeds": seeds,
                    "coarse_seeds": coarse_seeds, "refine": refine, "shrink": shrink, "seed": seed,
-                   "sample_every": sample_every, "replica_seconds": cost1 + cost2, "wall_seconds": wall,
+                   "sample_every": sample_every, "replica_seconds": cost1 + cost2, "core_seconds": core_seconds,
+                   "wall_seconds_this_call": wall,
                    "folder": str(out)},
         "stage1_top": scored1[:5], "stage2": scored2,
         "paper": {"b": PAPER["c2"]["b"], "c": PAPER["c2"]["c"], "dark_target": DARK_TARGET,
