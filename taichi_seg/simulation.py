@@ -15,10 +15,9 @@ Three execution modes share those functions:
 
 - ``"serial"`` (CPU default): one kernel launch advances every replica by many steps in
   serialized loops with a half Verlet list (each pair once). Bit-identical from run to run.
-- ``"replicas"``: as "serial", but the replica loop is a parallel loop (one thread per replica)
-  with plain, non-atomic updates, since a replica belongs to one thread. On Taichi 1.7.4 here it
-  measured no faster than "serial" (the CPU thread pool does not split a 4-iteration loop); to use
-  several cores, run replicas in several processes (``taichi-seg sweep`` does).
+- ``"replicas"``: as "serial", but replicas are spread over the CPU threads (one thread runs whole
+  replicas), with plain, non-atomic updates since a replica belongs to one thread. Bit-identical
+  to "serial". The CPU default when R >= 2 and Taichi has several threads.
 - ``"particles"`` (CUDA default): one launch per step, parallel over every (replica, sphere),
   full list gathered per sphere. Also runs on the CPU, which is how the tests check it.
 
@@ -31,6 +30,7 @@ tests bound it); :attr:`Snapshot.energy_residual` reports it.
 
 
 import math
+import os
 import time as _time
 from typing import Callable, Sequence
 
@@ -105,7 +105,10 @@ class Simulation:
         self.arch = cfg.arch
         self._generation = runtime.generation()
         if mode == "auto":
-            mode = "particles" if self.arch == "cuda" else "serial"
+            if self.arch == "cuda":
+                mode = "particles"
+            else:
+                mode = "replicas" if self.R >= 2 and (cfg.threads or os.cpu_count() or 1) >= 2 else "serial"
         self.mode = mode
         self.half_list = mode in ("serial", "replicas")
         self.step_count = 0
@@ -155,6 +158,7 @@ class Simulation:
         if not self.periodic:
             self._walls += [(1, 1.0, 0.0), (1, -1.0, self.width)]
         self.serialize = self.mode == "serial"
+        self.spread = 1024 if self.mode == "replicas" else 1
         self.cell_w = self.length / self.ncx
         self.cell_h = self.width / self.ncy
 
@@ -635,13 +639,20 @@ class Simulation:
 
     @ti.kernel
     def _advance_serial(self, n: ti.i32, step0: ti.i64):
-        """Modes "serial" / "replicas": every replica advances n steps in one launch."""
-        ti.loop_config(serialize=self.serialize, block_dim=1)
-        for r in range(self.R):
-            for s in range(n):
-                if self.err[r] == 0:
-                    step = step0 + s
-                    self._replica_step(r, ti.cast(step, ti.f64) * self.dt, step)
+        """Modes "serial" / "replicas": every replica advances n steps in one launch.
+
+        Taichi's CPU thread pool does not split a loop of a few iterations over its threads, so
+        in mode "replicas" the loop runs over R * spread indices and replica r is the index
+        r * spread: the threads' contiguous blocks then hold R / threads replicas each.
+        """
+        ti.loop_config(serialize=self.serialize)
+        for idx in range(self.R * self.spread):
+            if idx % self.spread == 0:
+                r = idx // self.spread
+                for s in range(n):
+                    if self.err[r] == 0:
+                        step = step0 + s
+                        self._replica_step(r, ti.cast(step, ti.f64) * self.dt, step)
 
     # mode "particles": one launch per step; the top-level loops run in order, each in parallel
     @ti.kernel
