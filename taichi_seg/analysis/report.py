@@ -531,6 +531,8 @@ def _cost(kwargs: Mapping) -> float:
 def _run_job(scenario, variant, folder, arch, kwargs):
     """One run in a worker process: (run folder or None, error message or None)."""
     try:
+        # one thread each: the workers already fill the cores
+        kwargs = {"threads": 1, **kwargs} if arch == "cpu" else kwargs
         return str(load_runner()(scenario, variant=variant, out=folder, arch=arch, progress=False, **kwargs)), None
     except TaichiSegError as exc:
         return None, str(exc)
