@@ -6,7 +6,8 @@ equilibration of ``--equilibration`` s and ``--seconds`` s of driving. Points: G
 {0.120, 0.127, 0.133, 0.140} x mu_r(rough) in {3.0, 3.8, 4.6, 5.4} e-3. Reported:
 
 - total wall time of each side (set-up, kernel compilation, equilibration, driven run), and
-- the driven run alone (``run_wall_seconds``), where batching only saves kernel launches,
+- the compiled, steady part of the driven run (from its first sample to its end), where batching
+  saves only kernel launches and per-launch overheads: sphere-steps per second of each side,
 
 and their ratios separate / batched. The separate side compiles its kernels once per run (Taichi
 bakes each Simulation's sizes into its kernels; the offline cache helps after the first). The
@@ -56,23 +57,27 @@ def main(argv=None) -> int:
     reps = replicas(args.seeds)
     kw = dict(seconds=args.seconds, sample_every=args.seconds / 5, equilibration=args.equilibration,
               overrides={"numerics.dt": float(load_params("c2").dt)})
-    res = {"batched": [], "separate": [], "batched_run": [], "separate_run": []}
+    res = {"batched": [], "separate": [], "batched_steady": [], "separate_steady": []}
+    steady_steps = {"batched": 0, "separate": 0}
     counts_equal = True
     for rnd in range(args.rounds):
         t0 = time.perf_counter()
         b = run_batch(task("c2", reps, **kw))
         res["batched"].append(time.perf_counter() - t0)
-        res["batched_run"].append(b["run_wall_seconds"])
+        res["batched_steady"].append(b["steady_wall_seconds"])
+        steady_steps["batched"] = b["steady_steps"] * len(reps)
         t0 = time.perf_counter()
-        run_sum = 0.0
+        run_sum, steps_sum = 0.0, 0
         for r, rep in enumerate(reps):
             one = run_batch(task("c2", [rep], **kw))
-            run_sum += one["run_wall_seconds"]
+            run_sum += one["steady_wall_seconds"]
+            steps_sum += one["steady_steps"]
             counts_equal &= one["replicas"][0]["n_left"] == b["replicas"][r]["n_left"]
         res["separate"].append(time.perf_counter() - t0)
-        res["separate_run"].append(run_sum)
-        print(f"round {rnd + 1}: batched {res['batched'][-1]:.1f} s (run {res['batched_run'][-1]:.1f} s), "
-              f"separate {res['separate'][-1]:.1f} s (run {res['separate_run'][-1]:.1f} s)", file=sys.stderr)
+        res["separate_steady"].append(run_sum)
+        steady_steps["separate"] = steps_sum
+        print(f"round {rnd + 1}: batched {res['batched'][-1]:.1f} s (steady {res['batched_steady'][-1]:.1f} s), "
+              f"separate {res['separate'][-1]:.1f} s (steady {res['separate_steady'][-1]:.1f} s)", file=sys.stderr)
     med = {k: statistics.median(v) for k, v in res.items()}
     steps = int(round(args.seconds / kw["overrides"]["numerics.dt"]))
     n = 100
@@ -82,14 +87,16 @@ def main(argv=None) -> int:
         "replicas": len(reps), "points": len(GAMMAS) * len(MU_R), "seeds": args.seeds, "spheres": n,
         "seconds": args.seconds, "equilibration": args.equilibration, "steps": steps, "rounds": args.rounds,
         "wall_seconds": res, "median": med,
-        "ratio_total": med["separate"] / med["batched"], "ratio_run": med["separate_run"] / med["batched_run"],
-        "batched_sphere_steps_per_s": len(reps) * n * steps / med["batched_run"],
-        "separate_sphere_steps_per_s": len(reps) * n * steps / med["separate_run"],
+        "steady_replica_steps": steady_steps,
+        "ratio_total": med["separate"] / med["batched"],
+        "batched_sphere_steps_per_s": n * steady_steps["batched"] / med["batched_steady"],
+        "separate_sphere_steps_per_s": n * steady_steps["separate"] / med["separate_steady"],
         "replica_equals_separate_run": bool(counts_equal),
     }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
-    print(f"separate / batched: total {out['ratio_total']:.2f}x, driven run only {out['ratio_run']:.2f}x "
+    out["ratio_steady"] = out["batched_sphere_steps_per_s"] / out["separate_sphere_steps_per_s"]
+    print(f"separate / batched wall: total {out['ratio_total']:.2f}x; compiled stepping {out['ratio_steady']:.2f}x "
           f"({out['batched_sphere_steps_per_s']:.3g} vs {out['separate_sphere_steps_per_s']:.3g} sphere-steps/s); "
           f"counts equal: {counts_equal}")
     return 0

@@ -63,7 +63,8 @@ def run_batch(t: dict) -> dict:
     Returns:
         ``{"time": [T] s, "replicas": [{"point", "seed", "n0": [n_smooth, n_rough],
         "n_left": [[T] smooth, [T] rough]}, ...], "wall_seconds" (all of it),
-        "run_wall_seconds" (the driven run, without set-up and compilation), "dt", "error": None | str,
+        "run_wall_seconds" (the driven run: its first launch compiles the kernels),
+        "steady_wall_seconds" and "steady_steps" (from the first sample to the end, compiled), "dt", "error": None | str,
         "host"}``, plus ``"position"``/``"velocity"`` (R, N, 2) lists with ``keep_state``.
         An unstable replica (the engine's guard) ends the batch with ``error`` set and the
         counts recorded so far.
@@ -103,9 +104,13 @@ def run_batch(t: dict) -> dict:
     times, counts = [0.0], [sim.snapshot().count_left_of(crest)]
     error = None
 
+    steady = {}  # wall clock and step count at the first sample: kernel compilation is behind it
+
     def sample(s):
         times.append(s.time)
         counts.append(s.snapshot().count_left_of(crest))
+        if not steady:
+            steady.update(wall=_time.perf_counter(), step=s.step_count)
 
     run_start = _time.perf_counter()
     try:
@@ -121,6 +126,8 @@ def run_batch(t: dict) -> dict:
                      for r, rep in enumerate(t["replicas"])],
         "wall_seconds": _time.perf_counter() - start_wall,
         "run_wall_seconds": _time.perf_counter() - run_start,
+        "steady_wall_seconds": _time.perf_counter() - steady["wall"] if steady else 0.0,
+        "steady_steps": sim.step_count - steady["step"] if steady else 0,
         "dt": float(sim.dt), "error": error, "host": socket.gethostname(),
     }
     if t["keep_state"]:
