@@ -263,6 +263,33 @@ class RunFolder:
 
 
 # ---- what is recorded ----------------------------------------------------------------------------
+def load_run(run_dir):
+    """(params, replica_params or None, npz arrays dict) of a run folder (docs/CONTRACT.md)."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise TaichiSegError(f"{run_dir}: not a run folder")
+    manifest_path, snap_path = run_dir / "manifest.json", run_dir / "snapshots.npz"
+    if not manifest_path.exists():
+        raise TaichiSegError(f"{run_dir}: no manifest.json (is this a run folder?)")
+    if not snap_path.exists():
+        raise TaichiSegError(f"{run_dir}: no snapshots.npz yet (is this a run folder? has it recorded a snapshot?)")
+    try:
+        manifest = json.loads(manifest_path.read_text())
+        params = params_from_dict(manifest["params"], str(manifest_path))
+    except (ValueError, KeyError) as exc:
+        raise TaichiSegError(f"{manifest_path}: unreadable manifest ({exc})") from None
+    replica_params = [params.with_overrides(d) if d else params for d in manifest.get("replica_params") or []]
+    try:
+        with np.load(snap_path) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as exc:
+        raise TaichiSegError(f"{snap_path}: unreadable ({exc})") from None
+    for key in ("time", "position", "species"):
+        if key not in arrays:
+            raise TaichiSegError(f"{snap_path}: missing array '{key}'")
+    return params, replica_params or None, arrays
+
+
 def timeseries_rows(snap: Snapshot, crest_x: float) -> list[list]:
     """One row per replica of :data:`TIMESERIES_COLUMNS` from a snapshot (SI units)."""
     counts = snap.count_left_of(crest_x)

@@ -166,4 +166,9 @@ def test_export_command(tmp_path, capsys, fmt):
 
 def test_export_errors(tmp_path, capsys):
     assert main(["export", str(tmp_path)]) == 2
+    assert "no manifest.json" in capsys.readouterr().err
+    (tmp_path / "manifest.json").write_text("{}")
+    assert main(["export", str(tmp_path)]) == 2
     assert "no snapshots.npz" in capsys.readouterr().err
+    assert main(["export", str(tmp_path / "missing")]) == 2
+    assert "not a run folder" in capsys.readouterr().err

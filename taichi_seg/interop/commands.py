@@ -9,10 +9,7 @@ The written paths go to stdout. Formats: :mod:`taichi_seg.interop.formats`.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
-
-import numpy as np
 
 from ..errors import TaichiSegError
 
@@ -20,24 +17,14 @@ FORMATS = ("lammps-dump", "xyz")
 
 
 def cmd_export(args) -> int:
-    from ..params import params_from_dict
+    from ..recording import load_run
     from .formats import export_snapshots
 
     run = Path(args.dir)
-    manifest_path, npz_path = run / "manifest.json", run / "snapshots.npz"
-    if not npz_path.is_file():
-        raise TaichiSegError(f"{run}: no snapshots.npz (is this a run folder?)")
-    if not manifest_path.is_file():
-        raise TaichiSegError(f"{run}: no manifest.json (is this a run folder?)")
-    try:
-        manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
-        params = params_from_dict(manifest["params"], str(manifest_path))
-    except (ValueError, KeyError) as exc:
-        raise TaichiSegError(f"{manifest_path}: unreadable manifest ({exc})") from None
+    params, _, arrays = load_run(run)
     out = Path(args.out) if args.out else run / f"export-{args.format}"
-    with np.load(npz_path) as npz:
-        paths = export_snapshots(npz, out, args.format, radius=params.spheres.radius,
-                                 box=(params.box.length, params.box.width), dt=params.dt)
+    paths = export_snapshots(arrays, out, args.format, radius=params.spheres.radius,
+                             box=(params.box.length, params.box.width), dt=params.dt)
     for p in paths:
         print(p)
     return 0

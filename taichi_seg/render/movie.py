@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import TaichiSegError
+from ..recording import load_run  # noqa: F401  (public here since issue 5)
 
 FORMATS = ("mp4", "gif", "frames")
 
@@ -196,35 +197,7 @@ class MovieObserver:
 
 
 # ---- run folders ----------------------------------------------------------------------------------
-def load_run(run_dir):
-    """(params, replica_params or None, npz arrays dict) of a run folder (docs/CONTRACT.md)."""
-    from ..params import params_from_dict
-
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise TaichiSegError(f"{run_dir}: not a run folder")
-    manifest_path, snap_path = run_dir / "manifest.json", run_dir / "snapshots.npz"
-    if not manifest_path.exists():
-        raise TaichiSegError(f"{run_dir}: no manifest.json (is this a run folder?)")
-    if not snap_path.exists():
-        raise TaichiSegError(f"{run_dir}: no snapshots.npz yet (nothing to render)")
-    try:
-        manifest = json.loads(manifest_path.read_text())
-        params = params_from_dict(manifest["params"], str(manifest_path))
-    except (ValueError, KeyError) as exc:
-        raise TaichiSegError(f"{manifest_path}: unreadable manifest ({exc})") from None
-    replica_params = [params.with_overrides(d) if d else params for d in manifest.get("replica_params") or []]
-    try:
-        with np.load(snap_path) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
-        raise TaichiSegError(f"{snap_path}: unreadable ({exc})") from None
-    for key in ("time", "position", "species"):
-        if key not in arrays:
-            raise TaichiSegError(f"{snap_path}: missing array '{key}'")
-    return params, replica_params or None, arrays
-
-
+# load_run lives in taichi_seg.recording (shared with `taichi-seg export`); re-exported here.
 def snapshot_frame(arrays: dict, index: int) -> dict:
     """The arrays of snapshot ``index`` of a snapshots.npz (all replicas), as a dict for Renderer."""
     out = {k: arrays[k][index] for k in ("position", "species", "active", "velocity", "rolling") if k in arrays}

@@ -32,15 +32,15 @@ def _executor(args):
 
 def _add_execution(p) -> None:
     p.add_argument("--executor", choices=("local", "dask"), default="local",
-                   help="local worker processes (default) or a dask.distributed cluster")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (default: a LocalCluster)")
-    p.add_argument("--workers", type=int, default=2, help="local processes or LocalCluster workers (default 2)")
-    p.add_argument("--max-replicas", type=int, default=32, help="most replicas in one Simulation (default 32)")
-    p.add_argument("--sample-every", type=float, default=5.0, help="count sampling interval [s] (default 5)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first seed replica (default 0)")
-    p.add_argument("--n-smooth", type=int, help="smooth spheres per replica (default: the scenario's)")
-    p.add_argument("--n-rough", type=int, help="rough spheres per replica (default: the scenario's)")
-    p.add_argument("--equilibration", type=float, help="settling time [s] (default: the scenario's)")
+                   help="local worker processes or a dask.distributed cluster")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (none: a LocalCluster)")
+    p.add_argument("--workers", type=int, default=2, help="local processes or LocalCluster workers")
+    p.add_argument("--max-replicas", type=int, default=32, help="most replicas in one Simulation")
+    p.add_argument("--sample-every", type=float, default=5.0, help="count sampling interval [s]")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first seed replica")
+    p.add_argument("--n-smooth", type=int, help="smooth spheres per replica (none: the scenario's)")
+    p.add_argument("--n-rough", type=int, help="rough spheres per replica (none: the scenario's)")
+    p.add_argument("--equilibration", type=float, help="settling time [s] (none: the scenario's)")
 
 
 def cmd_sweep(args) -> int:
@@ -139,7 +139,7 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--points", type=int, default=24, help="parameter points in all (budget)")
     p.add_argument("--seconds", type=float, default=600.0, help="driven time of the fine stage [s] (budget)")
     p.add_argument("--seeds", type=int, default=4, help="seeds of the fine stage (budget)")
-    p.add_argument("--coarse-seconds", type=float, help="driven time of the coarse stage [s] (default seconds/2)")
+    p.add_argument("--coarse-seconds", type=float, help="driven time of the coarse stage [s] (none: seconds/2)")
     p.add_argument("--coarse-seeds", type=int, default=1, help="seeds of the coarse stage")
     p.add_argument("--coarse-fraction", type=float, default=2 / 3, help="share of the points in the coarse stage")
     p.add_argument("--refine", type=int, default=2, help="coarse points the fine stage refines around")
