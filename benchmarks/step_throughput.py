@@ -5,7 +5,10 @@ on ti.cpu (and ti.cuda where a GPU exists), and writes them as JSON. Configurati
 interleaved, several rounds each, and medians are reported: these machines are noisy, so only
 ratios measured side by side in one run mean much.
 
-    python benchmarks/step_throughput.py [--replicas 1 4 16] [--rounds 5] [--out FILE.json]
+    python benchmarks/step_throughput.py [--replicas 1 4 16] [--modes serial replicas] [--rounds 3]
+                                         [--periods 0.5] [--out FILE.json]
+
+Each measurement covers half a drive period (every phase once), see steps_per_measurement.
 
 Reference (issue 2): LAMMPS GRANULAR runs an equivalent tray at ~9e6 particle-steps/s on one
 core of the 2-core CI machine; targets: 2.7e7 for R = 1, 5.4e7 for R = 4.
@@ -45,25 +48,33 @@ def build(arch: str, replicas: int, mode: str, n: int = 2000) -> "ts.Simulation"
     return sim
 
 
-def measure(sim: "ts.Simulation", wall_target: float) -> float:
-    """Particle-steps per second over about ``wall_target`` seconds of stepping."""
-    n_steps = 200
-    start = time.perf_counter()
-    sim.step(n_steps)
-    elapsed = time.perf_counter() - start
-    n_steps = max(200, int(n_steps * wall_target / max(elapsed, 1e-6)))
+def measure(sim: "ts.Simulation", n_steps: int) -> float:
+    """Particle-steps per second over ``n_steps`` steps."""
     start = time.perf_counter()
     sim.step(n_steps)
     elapsed = time.perf_counter() - start
     return sim.n_replicas * sim.n_slots * n_steps / elapsed
 
 
+def steps_per_measurement(sim: "ts.Simulation", periods: float) -> int:
+    """Steps in ``periods`` drive periods.
+
+    The cost of a step depends on the drive phase (the pack piles against a wall and slides, then
+    spreads and rolls; measured here: 1.5e7 to 2.8e7 particle-steps/s for R = 1 within one period),
+    so a measurement must cover whole phases. By the mirror symmetry x -> L - x a half period
+    already samples every phase once; that is the default.
+    """
+    period = 1.0 / sim.params.drive.frequency
+    return max(1, int(round(periods * period / sim.dt)))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--replicas", type=int, nargs="+", default=[1, 4, 16])
     ap.add_argument("--modes", nargs="+", default=["serial"], help="CPU modes (serial, replicas, particles)")
-    ap.add_argument("--rounds", type=int, default=5)
-    ap.add_argument("--wall", type=float, default=0.5, help="seconds of stepping per measurement")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--periods", type=float, default=0.5,
+                    help="drive periods per measurement (0.5: every phase once, by mirror symmetry)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/step_throughput.json"))
     ap.add_argument("--no-cuda", action="store_true")
     args = ap.parse_args(argv)
@@ -79,7 +90,7 @@ def main(argv=None) -> int:
         rates = {key: [] for key in sims}
         for _ in range(args.rounds):  # interleaved rounds
             for key, sim in sims.items():
-                rates[key].append(measure(sim, args.wall))
+                rates[key].append(measure(sim, steps_per_measurement(sim, args.periods)))
         for (mode, r), values in rates.items():
             med = statistics.median(values)
             row = {
@@ -98,7 +109,8 @@ def main(argv=None) -> int:
     meta = {
         "benchmark": "step_throughput", "when": datetime.now(timezone.utc).isoformat(),
         "machine": platform.platform(), "processor": platform.processor(), "python": sys.version.split()[0],
-        "taichi": runtime.taichi_version(), "rounds": args.rounds, "results": results,
+        "taichi": runtime.taichi_version(), "rounds": args.rounds, "drive_periods_per_measurement": args.periods,
+        "results": results,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(meta, indent=2))

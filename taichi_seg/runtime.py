@@ -93,6 +93,11 @@ def ensure(arch: str = "cpu", precision: str = "f64", threads: int | None = None
         default_ip=ti.i32,
         log_level=ti.WARN,
         random_seed=0,
+        # IEEE arithmetic: with Taichi's default fast-math, LLVM's reassociation and FMA choices
+        # depend on how a kernel is laid out, so the same step compiled into the "serial" and the
+        # "replicas" kernels gave different last bits (measured; tests/test_engine.py::
+        # test_replicas_equal_separate_runs_bitwise). Strict arithmetic cost <= 3 % here.
+        fast_math=False,
     )
     if threads is not None and arch == "cpu":
         kwargs["cpu_max_num_threads"] = int(threads)

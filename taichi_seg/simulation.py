@@ -467,11 +467,18 @@ class Simulation:
     @ti.func
     def _pair(self, r, i, j):
         """contact_force between spheres i and j of replica r (MODEL.md 4.1-4.2)."""
+        return self._pair_from(r, self.x[r, i], self.v[r, i], self.w[r, i][2],
+                               self.rp_mu[r, self.species[r, i]][1], j)
+
+    @ti.func
+    def _pair_from(self, r, xi, vi, wzi, nu_i, j):
+        """contact_force on a sphere with position xi, velocity vi, spin wzi and kinetic mu nu_i
+        from sphere j (the caller hoists i's loads out of its neighbour loop)."""
         nu = self.rp_nu[r][0]
         if ti.static(self.nu_mean):
-            nu = 0.5 * (self.rp_mu[r, self.species[r, i]][1] + self.rp_mu[r, self.species[r, j]][1])
-        dr = self._min_image(self.x[r, i] - self.x[r, j])
-        return contact_force(dr, self.v[r, i] - self.v[r, j], self.w[r, i][2] + self.w[r, j][2],
+            nu = 0.5 * (nu_i + self.rp_mu[r, self.species[r, j]][1])
+        dr = self._min_image(xi - self.x[r, j])
+        return contact_force(dr, vi - self.v[r, j], wzi + self.w[r, j][2],
                              self.d, self.radius, self.k, self.rp_gamma[r][0], self.m_bar, nu)
 
     @ti.func
@@ -497,21 +504,34 @@ class Simulation:
 
     @ti.func
     def _scatter(self, r, i):
-        """Half-list pair forces of sphere i, added to both partners; returns (P_normal, P_tangential)."""
+        """Half-list pair forces of sphere i, added to both partners; returns (P_normal, P_tangential).
+
+        Sphere i's data and its force sum stay in registers over its list (j > i never aliases
+        i); the additions happen in the same order as with field updates, so results are the same
+        to the bit.
+        """
         books = ti.Vector([0.0, 0.0])
         if self.active[r, i] == 1:
+            xi = self.x[r, i]
+            vi = self.v[r, i]
+            wzi = self.w[r, i][2]
+            nu_i = self.rp_mu[r, self.species[r, i]][1]
+            fi = self.f[r, i]
+            tzi = self.tz[r, i]
             for q in range(self.nbr_count[r, i]):
                 j = self.nbr[r, i, q]
-                res = self._pair(r, i, j)
+                res = self._pair_from(r, xi, vi, wzi, nu_i, j)
                 fij = ti.Vector([res[0], res[1]])
                 # plain read-modify-write: replica r belongs to one thread, so no atomics are needed
-                self.f[r, i] = self.f[r, i] + fij
+                fi = fi + fij
                 self.f[r, j] = self.f[r, j] - fij
-                self.tz[r, i] = self.tz[r, i] + res[2]
+                tzi = tzi + res[2]
                 self.tz[r, j] = self.tz[r, j] + res[2]
                 books += ti.Vector([res[3], res[4]])
                 if res[5] > self.max_overlap:
                     self._flag(r, _E_OVERLAP, i, res[5])
+            self.f[r, i] = fi
+            self.tz[r, i] = tzi
         return books
 
     @ti.func
@@ -521,10 +541,20 @@ class Simulation:
                              self.k_wall, self.rp_gamma[r][1], self.mass, nu)
 
     @ti.func
-    def _update(self, r, i, t):
+    def _replica_factors(self, r, t):
+        """What every sphere of replica r shares at time t: vec5 ``(sin(w t), sin(theta_L),
+        cos(theta_L), sin(theta_R), cos(theta_R))`` (MODEL.md 1 and 6), computed once per step."""
+        sin_wt = ti.cast(ti.sin(ti.cast(self.rp_drive[r][1], ti.f64) * t), float)
+        left = slope_factors(slope(0.0, 1.0, self.rp_slope[r][0], self.rp_slope[r][1]))
+        right = slope_factors(slope(2.0, 1.0, self.rp_slope[r][0], self.rp_slope[r][1]))
+        return ti.Vector([sin_wt, left[0], left[1], right[0], right[1]])
+
+    @ti.func
+    def _update(self, r, i, shared):
         """Steps 1 (per-sphere forces) to 4 of MODEL.md section 7 for sphere i.
 
-        Consumes the pair force in f[r, i], tz[r, i] and clears it. Returns the energy-book
+        ``shared`` is :meth:`_replica_factors` of this step. Consumes the pair force in f[r, i],
+        tz[r, i] and clears it. Returns the energy-book
         increments vec6 ``(W_drive, W_gravity, D_walls, D_substrate, D_rolling, D_absorbed)`` [J].
         """
         out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -554,11 +584,13 @@ class Simulation:
                     if res[5] > self.max_overlap:
                         self._flag(r, _E_OVERLAP, i, res[5])
             # slope and normal load (MODEL.md 6), pseudo-force of the plate (MODEL.md 1)
-            sc = slope_factors(slope(x[0], self.crest_x, self.rp_slope[r][0], self.rp_slope[r][1]))
+            sc = ti.Vector([shared[1], shared[2]])
+            if x[0] > self.crest_x:
+                sc = ti.Vector([shared[3], shared[4]])
             load = m * GRAVITY * sc[1]
             f_gravity = -m * GRAVITY * sc[0]
             drive = self.rp_drive[r]
-            f_drive = m * drive[0] * drive[1] * drive[1] * ti.cast(ti.sin(ti.cast(drive[1], ti.f64) * t), float)
+            f_drive = m * drive[0] * drive[1] * drive[1] * shared[0]
             # rolling friction on rolling spheres (MODEL.md 3.3; open choice 5: also while sliding)
             f_roll = ti.Vector([0.0, 0.0])
             if self.rolling[r, i] == 1 or ti.static(self.roll_always):
@@ -619,8 +651,9 @@ class Simulation:
             for i in range(self.N):
                 pair_books += self._gather(r, i)
         sphere_books = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        shared = self._replica_factors(r, t)
         for i in range(self.N):
-            sphere_books += self._update(r, i, t)
+            sphere_books += self._update(r, i, shared)
         self._add_books(r, pair_books, sphere_books)
         if self.err[r] != 0:
             self.err_step[r] = step
@@ -674,7 +707,7 @@ class Simulation:
         t = ti.cast(step, ti.f64) * self.dt
         for r, i in ti.ndrange(self.R, self.N):
             if self.err[r] == 0:
-                self._add_books(r, ti.Vector([0.0, 0.0]), self._update(r, i, t))
+                self._add_books(r, ti.Vector([0.0, 0.0]), self._update(r, i, self._replica_factors(r, t)))
         for r in range(self.R):
             if self.err[r] != 0 and self.err_step[r] == 0:
                 self.err_step[r] = step
