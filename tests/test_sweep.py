@@ -41,6 +41,17 @@ class CountingExecutor(LocalExecutor):
 
 
 # ---- grids (no Taichi) ---------------------------------------------------------------------------
+def test_fixed_gamma_override_sets_the_amplitude():
+    """--set drive.gamma=G: every point runs at Gamma G (through the amplitude), the spec keeps G."""
+    spec = tiny_spec(axes=(parse_axis("species.rough.mu_r=0.003,0.005"),), overrides={"drive.gamma": 0.14})
+    plan = plan_sweep(spec)
+    assert [p.drive.gamma for p in plan.params] == pytest.approx([0.14, 0.14], rel=1e-12)
+    assert "drive.gamma" not in plan.common and plan.common["drive.amplitude"] > 0
+    assert [p.species[1].mu_r for p in plan.params] == [0.003, 0.005]
+    with pytest.raises(ConfigError, match="drive.frequency"):
+        plan_sweep(tiny_spec(axes=(parse_axis("drive.frequency=1.2,1.4"),), overrides={"drive.gamma": 0.14}))
+
+
 def test_parse_axis_forms():
     a = parse_axis("drive.amplitude=0.010:0.030:5")
     assert a.key == "drive.amplitude" and np.allclose(a.values, [0.01, 0.015, 0.02, 0.025, 0.03])

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import ConfigError, TaichiSegError
 from . import batch as _batch
-from .grid import batches, expand, point_id, resolve_point
+from .grid import GAMMA_KEY, batches, expand, point_id, resolve_point
 from .summary import summarize_point
 
 
@@ -107,17 +107,25 @@ def plan_sweep(spec: SweepSpec) -> Plan:
 
     if spec.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1 (got {spec.seeds})")
-    base_plan = resolve(spec.scenario, seconds=spec.seconds, replicas=1, seed=spec.seed, overrides=spec.overrides,
-                        n_smooth=spec.n_smooth, n_rough=spec.n_rough, sample_every=spec.sample_every,
-                        equilibration=spec.equilibration, snapshot_times=[])
-    base = base_plan.params()
+    def base_params(overrides):
+        return resolve(spec.scenario, seconds=spec.seconds, replicas=1, seed=spec.seed, overrides=overrides,
+                       n_smooth=spec.n_smooth, n_rough=spec.n_rough, sample_every=spec.sample_every,
+                       equilibration=spec.equilibration, snapshot_times=[]).params()
+
+    fixed = dict(spec.overrides)
+    if GAMMA_KEY in fixed:  # --set drive.gamma=G: the amplitude that gives G at the fixed frequency
+        if any(a.key == "drive.frequency" for a in spec.axes):
+            raise ConfigError("a fixed drive.gamma cannot go with a swept drive.frequency "
+                              "(sweep drive.gamma and drive.frequency together instead)")
+        fixed = resolve_point(fixed, base_params({k: v for k, v in fixed.items() if k != GAMMA_KEY}))
+    base = base_params(fixed)
     values = expand(spec.axes) if spec.axes else []
     values += [dict(p) for p in spec.points]
     if not values:
         values = [{}]
     overrides = [resolve_point(v, base) for v in values]
     params = [base.with_overrides(o) for o in overrides]
-    common = dict(spec.overrides)
+    common = dict(fixed)
     if "numerics.dt" not in common:
         # one time step for every replica (MODEL.md 7: t_c / 50 of the stiffest-damped point)
         common["numerics.dt"] = float(min(p.dt for p in params))
