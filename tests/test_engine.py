@@ -168,21 +168,13 @@ def test_overlap_guard_names_replica_sphere_and_time():
     assert info.value.replica == 1 and info.value.sphere in (0, 1)
 
 
-def test_neighbour_overflow_is_an_error_not_a_truncation():
-    p = ts.load_params("c1", {"numerics.neighbour_capacity": 4})
-    pos, vel, spin, species = _dense(400, 8, p)
+@pytest.mark.parametrize("key, value, seed", [("numerics.neighbour_capacity", 4, 8), ("numerics.cell_capacity", 2, 9)])
+def test_buffer_overflow_is_an_error_not_a_truncation(key, value, seed):
+    p = ts.load_params("c1", {key: value})
+    pos, vel, spin, species = _dense(400, seed, p)
     sim = ts.Simulation(p, species)
     sim.set_state(position=pos)
-    with pytest.raises(ts.SimulationError, match="neighbour_capacity"):
-        sim.step(1)
-
-
-def test_cell_overflow_is_an_error():
-    p = ts.load_params("c1", {"numerics.cell_capacity": 2})
-    pos, vel, spin, species = _dense(400, 9, p)
-    sim = ts.Simulation(p, species)
-    sim.set_state(position=pos)
-    with pytest.raises(ts.SimulationError, match="cell_capacity"):
+    with pytest.raises(ts.SimulationError, match=key.split(".")[1]):
         sim.step(1)
 
 
