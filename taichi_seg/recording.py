@@ -268,11 +268,11 @@ def load_run(run_dir):
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise TaichiSegError(f"{run_dir}: not a run folder")
-    manifest_path, snap_path = run_dir / "manifest.json", run_dir / "snapshots.npz"
+    manifest_path, snap_path = run_dir / MANIFEST, run_dir / SNAPSHOTS
     if not manifest_path.exists():
-        raise TaichiSegError(f"{run_dir}: no manifest.json (is this a run folder?)")
+        raise TaichiSegError(f"{run_dir}: no {MANIFEST} (is this a run folder?)")
     if not snap_path.exists():
-        raise TaichiSegError(f"{run_dir}: no snapshots.npz yet (is this a run folder? has it recorded a snapshot?)")
+        raise TaichiSegError(f"{run_dir}: no {SNAPSHOTS} yet (is this a run folder? has it recorded a snapshot?)")
     try:
         manifest = json.loads(manifest_path.read_text())
         params = params_from_dict(manifest["params"], str(manifest_path))

@@ -44,7 +44,7 @@ from .snapshot import DISSIPATION_CHANNELS, Snapshot
 ti = runtime._taichi()
 
 from .physics.contact import contact_force  # noqa: E402
-from .physics.hill import slope, slope_factors  # noqa: E402
+from .physics.hill import plane_factors, slope_factors  # noqa: E402
 from .physics.substrate import project, rolling_friction  # noqa: E402
 
 MODES = ("auto", "serial", "replicas", "particles")
@@ -545,8 +545,8 @@ class Simulation:
         """What every sphere of replica r shares at time t: vec5 ``(sin(w t), sin(theta_L),
         cos(theta_L), sin(theta_R), cos(theta_R))`` (MODEL.md 1 and 6), computed once per step."""
         sin_wt = ti.cast(ti.sin(ti.cast(self.rp_drive[r][1], ti.f64) * t), float)
-        left = slope_factors(slope(0.0, 1.0, self.rp_slope[r][0], self.rp_slope[r][1]))
-        right = slope_factors(slope(2.0, 1.0, self.rp_slope[r][0], self.rp_slope[r][1]))
+        left = slope_factors(self.rp_slope[r][0])
+        right = slope_factors(-self.rp_slope[r][1])
         return ti.Vector([sin_wt, left[0], left[1], right[0], right[1]])
 
     @ti.func
@@ -584,9 +584,8 @@ class Simulation:
                     if res[5] > self.max_overlap:
                         self._flag(r, _E_OVERLAP, i, res[5])
             # slope and normal load (MODEL.md 6), pseudo-force of the plate (MODEL.md 1)
-            sc = ti.Vector([shared[1], shared[2]])
-            if x[0] > self.crest_x:
-                sc = ti.Vector([shared[3], shared[4]])
+            sc = plane_factors(x[0], self.crest_x, ti.Vector([shared[1], shared[2]]),
+                               ti.Vector([shared[3], shared[4]]))
             load = m * GRAVITY * sc[1]
             f_gravity = -m * GRAVITY * sc[0]
             drive = self.rp_drive[r]

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import TaichiSegError
-
 FORMATS = ("lammps-dump", "xyz")
 
 

@@ -9,11 +9,12 @@ import taichi as ti
 
 
 @ti.func
-def slope(x, crest_x, left_slope, right_slope):
-    """dz/dx at horizontal position x [-]: +tan(theta_L) left of the crest, -s_R right of it."""
-    out = left_slope
+def plane_factors(x, crest_x, left, right):
+    """Of the two planes' :func:`slope_factors`, those under horizontal position x [m]: ``left`` up
+    to the crest (x <= x_c, gradient +tan(theta_L)), ``right`` beyond it (gradient -s_R)."""
+    out = left
     if x > crest_x:
-        out = -right_slope
+        out = right
     return out
 
 

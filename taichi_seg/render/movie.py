@@ -10,7 +10,6 @@ from its ``snapshots.npz`` (format in docs/CONTRACT.md).
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import sys
@@ -198,6 +197,8 @@ class MovieObserver:
 
 # ---- run folders ----------------------------------------------------------------------------------
 # load_run lives in taichi_seg.recording (shared with `taichi-seg export`); re-exported here.
+
+
 def snapshot_frame(arrays: dict, index: int) -> dict:
     """The arrays of snapshot ``index`` of a snapshots.npz (all replicas), as a dict for Renderer."""
     out = {k: arrays[k][index] for k in ("position", "species", "active", "velocity", "rolling") if k in arrays}
