@@ -120,6 +120,20 @@ def test_t5_incline_rolls_at_five_sevenths_g_sin_theta():
     assert snap.work_gravity[0] == pytest.approx(snap.kinetic[0], rel=1e-4)
 
 
+def test_t5_right_slope_rolls_down_at_five_sevenths_g_sin_theta_r():
+    """T5 (MODEL.md 6) right of the crest: the steeper plane (gradient -s_R) accelerates a rolling
+    sphere towards +x at (5/7) g sin(theta_R), and the load is m g cos(theta_R)."""
+    p = flat({"species.smooth.mu_r": 0.0}, config="c2")
+    assert p.right_slope > p.left_slope > 0
+    sin_r = p.right_slope / math.sqrt(1 + p.right_slope**2)
+    sim = single(p, (p.crest_x + 0.01, 0.05), rolling=True)
+    sim.run(0.2)
+    snap = sim.snapshot()
+    assert snap.rolling[0, 0] and snap.position[0, 0, 0] > p.crest_x
+    assert snap.velocity[0, 0, 0] == pytest.approx(5 / 7 * G * sin_r * snap.time, rel=1e-6)
+    assert snap.work_gravity[0] == pytest.approx(snap.kinetic[0], rel=1e-4)
+
+
 def test_t5_incline_slides_when_too_steep_for_static_friction():
     """T5: a sphere slides down when tan(theta) > (7/2) mu_s (here 0.0153 > 0.0105)."""
     p = flat({"species.smooth.mu_s": 0.003, "species.smooth.mu_k": 0.003, "species.smooth.mu_r": 0.0},
