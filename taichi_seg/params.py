@@ -188,11 +188,36 @@ class HillParams:
     crest: float = 0.5  #: crest position x_c as a fraction of the box length [-]
     right_slope_factor: float = 5.0  #: s_R / tan(theta_L): how much steeper the right side is [-]
     absorbing_right_wall: bool = False  #: remove spheres that reach x > L - d (MODEL.md section 6)
+    #: x_f / L: a flat approach from the left wall to x_f where the left slope starts (MODEL.md
+    #: section 6.1); 0 = the bent plate (slope from the wall). Must be below ``crest``.
+    foot: float = 0.0
 
     def __post_init__(self) -> None:
         _non_negative(self.height, "hill.height")
         _check(0 < self.crest < 1, "hill.crest", f"must be in (0, 1) (got {self.crest!r})")
         _non_negative(self.right_slope_factor, "hill.right_slope_factor")
+        _check(0 <= self.foot < self.crest, "hill.foot",
+               f"must be in [0, hill.crest) = [0, {self.crest!r}) (got {self.foot!r})")
+
+
+@dataclass(frozen=True)
+class AnatomyParams:
+    """Where the dense layer at the left wall ends, for the escape anatomy (MODEL.md section 13).
+
+    The layer edge of a replica with n spheres still in play (left of the crest, never crossed) is
+    ``x_e = edge_margin d + n (pi d^2 / 4) / (edge_fill W)``: the depth of a layer of n spheres at
+    area fraction ``edge_fill`` across the box width W, plus a margin. It is a diagnostic only:
+    it changes no force and no trajectory.
+    """
+
+    edge_fill: float = 0.5  #: area fraction of the driven layer used for its depth [-]
+    edge_margin: float = 3.0  #: margin added to the layer depth, in sphere diameters [-]
+
+    def __post_init__(self) -> None:
+        _check(0.05 <= self.edge_fill <= 0.907, "anatomy.edge_fill",
+               f"must be in [0.05, 0.907] (got {self.edge_fill!r})")
+        _check(0.5 <= self.edge_margin <= 50, "anatomy.edge_margin",
+               f"must be in [0.5, 50] sphere diameters (got {self.edge_margin!r})")
 
 
 @dataclass(frozen=True)
@@ -244,6 +269,7 @@ class Params:
     box: BoxParams = field(default_factory=BoxParams)
     hill: HillParams = field(default_factory=HillParams)
     numerics: NumericsParams = field(default_factory=NumericsParams)
+    anatomy: AnatomyParams = field(default_factory=AnatomyParams)
     source: str = "<defaults>"  #: where the parameters came from (for messages and provenance)
 
     def __post_init__(self) -> None:
@@ -310,9 +336,21 @@ class Params:
         return self.hill.crest * self.box.length
 
     @property
+    def layer_edge(self) -> tuple[float, float]:
+        """(x_0 [m], dx_e/dn [m per sphere]): the layer edge is x_0 + n dx_e/dn with n spheres in
+        play (MODEL.md section 13, :class:`AnatomyParams`)."""
+        d, a = self.spheres.diameter, self.anatomy
+        return a.edge_margin * d, math.pi * d * d / (4.0 * a.edge_fill * self.box.width)
+
+    @property
+    def foot_x(self) -> float:
+        """x_f, where the left slope starts [m] (0: at the left wall; MODEL.md section 6.1)."""
+        return self.hill.foot * self.box.length
+
+    @property
     def left_slope(self) -> float:
-        """tan(theta_L) = h / x_c [-] (0 on a flat plate)."""
-        return self.hill.height / self.crest_x
+        """tan(theta_L) = h / (x_c - x_f) [-] (0 on a flat plate)."""
+        return self.hill.height / (self.crest_x - self.foot_x)
 
     @property
     def right_slope(self) -> float:
@@ -350,6 +388,7 @@ _SECTIONS = {
     "box": BoxParams,
     "hill": HillParams,
     "numerics": NumericsParams,
+    "anatomy": AnatomyParams,
 }
 
 
@@ -551,7 +590,7 @@ def check_replica_compatible(base: Params, other: Params) -> None:
 
 __all__ = [
     "GRAVITY", "SMOOTH", "ROUGH", "ABSENT", "SPECIES_NAMES", "Params", "SpheresParams", "SpeciesParams",
-    "ContactParams", "SubstrateParams", "DriveParams", "BoxParams", "HillParams", "NumericsParams",
+    "ContactParams", "SubstrateParams", "DriveParams", "BoxParams", "HillParams", "NumericsParams", "AnatomyParams",
     "load_params", "params_from_dict", "parse_override", "shipped_configs", "config_path",
     "PER_REPLICA_KEYS", "flat_dict", "check_replica_compatible", "replace",
 ]

@@ -50,6 +50,7 @@ from .snapshot import DISSIPATION_CHANNELS, Snapshot
 MANIFEST = "manifest.json"
 TIMESERIES = "timeseries.csv"
 SNAPSHOTS = "snapshots.npz"
+ANATOMY = "anatomy.npz"
 CHECKPOINTS = "checkpoints"
 TIMESERIES_COLUMNS = ("time", "replica", "n_left_smooth", "n_left_rough", "kinetic", "elastic", "work_drive",
                       "work_gravity") + tuple(f"diss_{c}" for c in DISSIPATION_CHANNELS)
@@ -212,6 +213,10 @@ class RunFolder:
         for name in SNAPSHOT_FIELDS:
             arrays[name] = np.stack([s[name] for s in snaps])
         atomic_savez(self.path / SNAPSHOTS, arrays)
+
+    def write_anatomy(self, record: Mapping[str, np.ndarray]) -> None:
+        """``anatomy.npz``: the engine's cumulative escape anatomy (MODEL.md section 13)."""
+        atomic_savez(self.path / ANATOMY, {k: np.asarray(v) for k, v in record.items()})
 
     def write_checkpoint(self, state: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> Path:
         """``checkpoints/ckpt-<step>.npz``: engine state (keys ``state.*``) and JSON ``meta``."""
@@ -432,6 +437,8 @@ class _Session:
     def flush(self) -> None:
         self.folder.write_timeseries(self.rows)
         self.folder.write_snapshots(self.snaps)
+        if self.sim is not None:
+            self.folder.write_anatomy(self.sim.anatomy())
 
     def checkpoint(self) -> None:
         self.flush()
@@ -748,6 +755,6 @@ def _times(times: np.ndarray) -> str:
     return ", ".join(f"{t:g}" for t in times[:4]) + ", ..., " + ", ".join(f"{t:g}" for t in times[-2:])
 
 
-__all__ = ["CHECKPOINTS", "MANIFEST", "SNAPSHOTS", "TIMESERIES", "TIMESERIES_COLUMNS", "RunFolder", "Schedule",
+__all__ = ["ANATOMY", "CHECKPOINTS", "MANIFEST", "SNAPSHOTS", "TIMESERIES", "TIMESERIES_COLUMNS", "RunFolder", "Schedule",
            "atomic_savez", "atomic_write_text", "git_revision", "progress_wanted", "resume_run", "run_scenario",
            "summarize", "timeseries_rows", "versions"]

@@ -44,7 +44,7 @@ from .snapshot import DISSIPATION_CHANNELS, Snapshot
 ti = runtime._taichi()
 
 from .physics.contact import contact_force  # noqa: E402
-from .physics.hill import plane_factors, slope_factors  # noqa: E402
+from .physics.hill import foot_factors, plane_factors, slope_factors  # noqa: E402
 from .physics.substrate import project, rolling_friction  # noqa: E402
 
 MODES = ("auto", "serial", "replicas", "particles")
@@ -53,6 +53,9 @@ MODES = ("auto", "serial", "replicas", "particles")
 _B_DRIVE, _B_GRAVITY = 0, 1
 _B_NORMAL, _B_TANGENTIAL, _B_WALLS, _B_SUBSTRATE, _B_ROLLING, _B_ABSORBED = 2, 3, 4, 5, 6, 7
 _N_BOOKS = 8
+
+# Fields of the escape anatomy (MODEL.md section 13), part of the state for bitwise resume.
+_ANATOMY_FIELDS = ("an_on", "an_max", "an_crossed", "an_hist", "an_time", "an_left", "an_left_prev")
 
 # Error codes set by the kernels (first error per replica wins).
 _E_NAN, _E_OVERLAP, _E_CELL, _E_NEIGHBOUR, _E_OUTSIDE = 1, 2, 3, 4, 5
@@ -137,6 +140,11 @@ class Simulation:
         self.width = p.box.width
         self.periodic = p.box.transverse == "periodic"
         self.crest_x = p.crest_x
+        self.foot_x = p.foot_x
+        # escape anatomy (MODEL.md section 13): layer edge x_0 + n dx, reach bins of d/4 up to x_c
+        self.edge_x0, self.edge_dx = p.layer_edge
+        self.reach_bin = 0.25 * self.d
+        self.n_reach_bins = int(self.crest_x / self.reach_bin) + 2  # the last bin counts crossings
         self.absorbing = bool(p.hill.absorbing_right_wall)
         self.sliding = bool(p.substrate.sliding)
         self.roll_factor = p.substrate.rolling_force_factor
@@ -186,6 +194,14 @@ class Simulation:
         self.nbr_count = ti.field(ti.i32, shape=(R, N))
         self.x_ref = ti.Vector.field(2, float, shape=(R, N))
         self.need_rebuild = ti.field(ti.i32, shape=R)
+        # escape anatomy (MODEL.md section 13)
+        self.an_on = ti.field(ti.i32, shape=(R, N))  # 1 while sphere i is on an excursion
+        self.an_max = ti.field(float, shape=(R, N))  # largest x of the current excursion [m]
+        self.an_crossed = ti.field(ti.i32, shape=(R, N))  # 1 once i has crossed (out of play)
+        self.an_hist = ti.field(ti.i64, shape=(R, 2, self.n_reach_bins))  # finished excursions by reach
+        self.an_time = ti.field(ti.f64, shape=(R, 2))  # sphere-seconds in play per species [s]
+        self.an_left = ti.field(ti.i32, shape=R)  # spheres in play now
+        self.an_left_prev = ti.field(ti.i32, shape=R)  # ... at the start of the step (sets the edge)
         # guards
         self.err = ti.field(ti.i32, shape=R)
         self.err_sphere = ti.field(ti.i32, shape=R)
@@ -284,6 +300,8 @@ class Simulation:
             if rolling.shape != (self.R, self.N):
                 raise ConfigError(f"rolling must have shape {(self.R, self.N)} (got {rolling.shape})")
             self.rolling.from_numpy(rolling.astype(np.int32))
+        if position is not None:
+            self.reset_anatomy()
 
     @property
     def time(self) -> float:
@@ -308,12 +326,53 @@ class Simulation:
         self.books.fill(0.0)
         snap = self.snapshot()
         self._initial_energy = snap.kinetic + snap.elastic
+        self.reset_anatomy()
+
+    def reset_anatomy(self) -> None:
+        """Start the escape anatomy afresh (MODEL.md section 13): every active sphere left of the
+        crest is in play and off excursion; spheres beyond the crest are out of play."""
+        self._check_alive()
+        x = self.x.to_numpy()[..., 0]
+        in_play = self.active.to_numpy().astype(bool) & (x < self.crest_x)
+        self.an_on.fill(0)
+        self.an_max.fill(0.0)
+        self.an_crossed.from_numpy((~in_play).astype(np.int32))
+        self.an_hist.fill(0)
+        self.an_time.fill(0.0)
+        left = in_play.sum(axis=1).astype(np.int32)
+        self.an_left.from_numpy(left)
+        self.an_left_prev.from_numpy(left)
+
+    def anatomy(self) -> dict[str, np.ndarray]:
+        """The escape anatomy since the last reset (MODEL.md section 13), as numpy.
+
+        Returns a dict: ``reach_hist`` (R, 2, B) int, finished excursions of each species by the
+        largest x reached, in bins of ``bin_width`` [m] from x = 0 (the last bin: excursions
+        that crossed the crest); ``exposure`` (R, 2) [s], sphere-seconds in play per species;
+        ``open`` (R, 2) excursions under way; ``in_play`` (R,) spheres in play; ``crossed`` (R, 2)
+        spheres out of play by crossing; scalars ``bin_width``, ``crest_x``, ``edge_x0`` [m] and
+        ``edge_dx`` [m per sphere] (edge = edge_x0 + n edge_dx).
+        """
+        self._check_alive()
+        species = self.species.to_numpy()
+        on = self.an_on.to_numpy().astype(bool)
+        hist = self.an_hist.to_numpy().astype(np.int64)
+        return {
+            "reach_hist": hist,
+            "exposure": self.an_time.to_numpy().astype(np.float64),
+            "open": np.stack([(on & (species == k)).sum(axis=1) for k in (0, 1)], axis=1),
+            "in_play": self.an_left.to_numpy().astype(np.int64),
+            "crossed": hist[:, :, -1].copy(),
+            "bin_width": np.float64(self.reach_bin), "crest_x": np.float64(self.crest_x),
+            "edge_x0": np.float64(self.edge_x0), "edge_dx": np.float64(self.edge_dx),
+            "time": np.float64(self.time),
+        }
 
     def get_state(self) -> dict[str, np.ndarray]:
         """Everything needed to continue the run bit-identically (for checkpoints), as numpy."""
         self._check_alive()
         names = ("x", "v", "w", "rolling", "species", "active", "books", "nbr", "nbr_count", "x_ref",
-                 "need_rebuild", "rp_mu", "rp_drive", "rp_gamma", "rp_nu", "rp_slope")
+                 "need_rebuild", "rp_mu", "rp_drive", "rp_gamma", "rp_nu", "rp_slope") + _ANATOMY_FIELDS
         out = {name: getattr(self, name).to_numpy() for name in names}
         out["step_count"] = np.asarray(self.step_count, dtype=np.int64)
         out["initial_energy"] = np.asarray(self._initial_energy, dtype=np.float64)
@@ -333,6 +392,12 @@ class Simulation:
             field.from_numpy(np.asarray(state[name]).astype(field.to_numpy().dtype, copy=False))
         self.step_count = int(state["step_count"])
         self._positions_set = True
+        if all(name in state for name in _ANATOMY_FIELDS):
+            for name in _ANATOMY_FIELDS:
+                field = getattr(self, name)
+                field.from_numpy(np.asarray(state[name]).astype(field.to_numpy().dtype, copy=False))
+        else:  # a checkpoint from before the anatomy existed: count from here on
+            self.reset_anatomy()
         self._initial_energy = np.asarray(state["initial_energy"], dtype=np.float64)
 
     def snapshot(self) -> Snapshot:
@@ -586,6 +651,8 @@ class Simulation:
             # slope and normal load (MODEL.md 6), pseudo-force of the plate (MODEL.md 1)
             sc = plane_factors(x[0], self.crest_x, ti.Vector([shared[1], shared[2]]),
                                ti.Vector([shared[3], shared[4]]))
+            if ti.static(self.foot_x > 0):
+                sc = foot_factors(x[0], self.foot_x, sc)
             load = m * GRAVITY * sc[1]
             f_gravity = -m * GRAVITY * sc[0]
             drive = self.rp_drive[r]
@@ -635,7 +702,36 @@ class Simulation:
             disp = self._min_image(x_new - self.x_ref[r, i])
             if disp.dot(disp) > self.half_skin2:
                 self.need_rebuild[r] = 1
+            self._track(r, i, sp, x_new[0])
         return out
+
+    @ti.func
+    def _track(self, r, i, sp, x):
+        """Escape anatomy of sphere i after its step, at its new x [m] (MODEL.md section 13).
+
+        An excursion starts when a sphere in play passes the layer edge, records its largest x,
+        and ends when the sphere falls back below the edge (binned by that largest x) or passes
+        the crest (the last bin; the sphere is then out of play for good). Changes no dynamics.
+        """
+        if self.an_crossed[r, i] == 0:
+            self.an_time[r, sp] += ti.cast(self.dt, ti.f64)
+            edge = self.edge_x0 + self.edge_dx * ti.cast(self.an_left_prev[r], float)
+            last = self.n_reach_bins - 1
+            if x > self.crest_x:
+                self.an_hist[r, sp, last] += 1
+                self.an_on[r, i] = 0
+                self.an_crossed[r, i] = 1
+                self.an_left[r] -= 1
+            elif self.an_on[r, i] == 1:
+                if x < edge:
+                    b = ti.min(ti.cast(self.an_max[r, i] / self.reach_bin, ti.i32), last - 1)
+                    self.an_hist[r, sp, b] += 1
+                    self.an_on[r, i] = 0
+                else:
+                    self.an_max[r, i] = ti.max(self.an_max[r, i], x)
+            elif x > edge:
+                self.an_on[r, i] = 1
+                self.an_max[r, i] = x
 
     @ti.func
     def _replica_step(self, r, t, step):
@@ -653,6 +749,7 @@ class Simulation:
         shared = self._replica_factors(r, t)
         for i in range(self.N):
             sphere_books += self._update(r, i, shared)
+        self.an_left_prev[r] = self.an_left[r]
         self._add_books(r, pair_books, sphere_books)
         if self.err[r] != 0:
             self.err_step[r] = step
@@ -707,6 +804,8 @@ class Simulation:
         for r, i in ti.ndrange(self.R, self.N):
             if self.err[r] == 0:
                 self._add_books(r, ti.Vector([0.0, 0.0]), self._update(r, i, self._replica_factors(r, t)))
+        for r in range(self.R):
+            self.an_left_prev[r] = self.an_left[r]
         for r in range(self.R):
             if self.err[r] != 0 and self.err_step[r] == 0:
                 self.err_step[r] = step

@@ -287,3 +287,47 @@ def plot_ablations(curves, ax=None, normalise: bool = True):
     ax.set_ylim(bottom=0)
     ax.legend(fontsize=7, frameon=False)
     return ax
+
+
+def plot_reach(hist, bin_width: float, anatomy=None, ax=None, title=None):
+    """Reach distributions of the excursions out of the wall layer (MODEL.md section 13): for each
+    species the fraction of excursions reaching beyond x, log scale, x in sphere diameters, with
+    the fitted exponential tail and the crest; returns the axes.
+
+    ``hist`` is (2, B) or (R, 2, B) (summed over replicas), the engine's reach histogram (last bin:
+    crossings); ``anatomy`` an :class:`taichi_seg.analysis.anatomy.EscapeAnatomy` for the fits.
+    """
+    ax = _axes(ax)
+    h = np.asarray(hist)
+    if h.ndim == 3:
+        h = h.sum(axis=0)
+    d = anatomy.diameter if anatomy is not None else 4.0 * bin_width
+    nb = h.shape[-1]
+    edges = np.arange(nb) * bin_width / d  # lower edge of each bin [d]; the last is the crest
+    crest_d = (nb - 1) * bin_width / d
+    for s in (0, 1):
+        total = h[s].sum()
+        if total == 0:
+            continue
+        survive = 1.0 - np.concatenate([[0.0], np.cumsum(h[s][:-1])]) / total  # P(reach >= x)
+        keep = survive > 0
+        ax.step(edges[keep], survive[keep], where="post", color=CURVE_COLOURS[s],
+                label=f"{SPECIES_LABELS[s]}: {int(total)} excursions, {int(h[s][-1])} crossed")
+        sa = None if anatomy is None else (anatomy.light, anatomy.dark)[s]
+        if sa is not None and np.isfinite(sa.tail_length):
+            x0 = anatomy.tail_start / d
+            i0 = min(int(round(x0 * d / bin_width)), nb - 1)
+            xs = np.linspace(x0, crest_d, 50)
+            ax.plot(xs, survive[i0] * np.exp(-(xs - x0) / sa.tail_length_d), ls="--", color=CURVE_COLOURS[s],
+                    lw=1, label=f"tail $\\lambda$ = {sa.tail_length_d:.2f} d")
+    ax.axvline(crest_d, color="0.5", lw=0.8, ls=":")
+    ax.set_yscale("log")
+    ax.set_xlabel("largest x reached on an excursion [d]")
+    ax.set_ylabel("fraction of excursions reaching beyond x")
+    if anatomy is not None and np.isfinite(anatomy.kappa):
+        ax.text(0.02, 0.03, f"$\\kappa$ = ln P_d / ln P_l = {anatomy.kappa:.2f} ({anatomy.regime}; "
+                f"climb ratio {anatomy.climb_ratio:.2f})", transform=ax.transAxes, fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+    return ax

@@ -83,6 +83,27 @@ class RunData:
     def has_hill(self) -> bool:
         return float(self.params.get("hill", {}).get("height", 0.0) or 0.0) > 0.0
 
+    def anatomy(self) -> dict | None:
+        """``anatomy.npz`` (the engine's escape anatomy, MODEL.md §13) as a dict, or None."""
+        path = self.path / "anatomy.npz"
+        if not path.exists():
+            return None
+        try:
+            with np.load(path) as npz:
+                return {k: npz[k] for k in npz.files}
+        except (OSError, ValueError, EOFError) as exc:
+            raise TaichiSegError(f"{path}: unreadable ({type(exc).__name__}: {exc})") from None
+
+    def climb_ratio(self) -> float:
+        """a_d / a_l of the run's parameters (MODEL.md §13), nan when they cannot be read."""
+        from ..params import params_from_dict
+        from .anatomy import climb_ratio
+
+        try:
+            return climb_ratio(params_from_dict(self.params, str(self.path / "manifest.json")))
+        except Exception:  # noqa: BLE001 - an old or partial manifest: no ratio, no regime
+            return float("nan")
+
     def snapshots(self):
         """The npz arrays as a dict, or None when the run has no snapshots.npz."""
         path = self.path / "snapshots.npz"
@@ -186,11 +207,18 @@ def analyze_escape(run: RunData):
 
     Returns (json-ready dict, {group key: {species: EnsembleFit}}, SharedEscapeFit or None).
     """
+    from .anatomy import compute as compute_anatomy
+
     t = run.time
     groups_out, fits = [], {}
+    record = run.anatomy()
+    climb = run.climb_ratio() if record is not None else float("nan")
     for label, reps in _group_replicas(run.manifest, run.n_replicas):
         per_species = {}
         entry = {"label": label, "replicas": reps, "species": {}}
+        if record is not None and np.shape(record["reach_hist"])[0] == run.n_replicas:
+            entry["anatomy"] = compute_anatomy(record, replicas=reps, climb=climb,
+                                               diameter=run.diameter).to_dict()
         for s in (0, 1):
             counts = run.n_left[reps, :, s]
             if not np.any(np.nan_to_num(counts[:, 0]) > 0):
@@ -259,7 +287,31 @@ def _escape_figures(run: RunData, fits: dict, shared, formats) -> list[str]:
             plot_paper_curve(p["b"], p["c"], per_species[0].n0, float(run.time[-1]), ax=ax)
         suffix = "" if len(fits) == 1 else f"_{i}"
         written += save_figure(fig, run.path / f"fig_escape{suffix}", formats)
+    written += _reach_figures(run, formats)
     return [p.name for p in written]
+
+
+def _reach_figures(run: RunData, formats) -> list:
+    """fig_reach[_i]: the reach distributions of each replica group (MODEL.md §13)."""
+    from .anatomy import compute as compute_anatomy
+    from .plots import new_figure, plot_reach, save_figure
+
+    record = run.anatomy()
+    if record is None or np.shape(record["reach_hist"])[0] != run.n_replicas:
+        return []
+    climb = run.climb_ratio()
+    groups = _group_replicas(run.manifest, run.n_replicas)
+    written = []
+    for i, (label, reps) in enumerate(groups):
+        res = compute_anatomy(record, replicas=reps, climb=climb, diameter=run.diameter)
+        if res.light.excursions + res.dark.excursions == 0:
+            continue
+        fig, ax = new_figure(6, 4)
+        plot_reach(np.asarray(record["reach_hist"])[reps], float(record["bin_width"]), res, ax=ax,
+                   title=f"excursions out of the wall layer ({_label_text(label)}, {len(reps)} replicas)")
+        suffix = "" if len(groups) == 1 else f"_{i}"
+        written += save_figure(fig, run.path / f"fig_reach{suffix}", formats)
+    return written
 
 
 # ---- C1: mixing ---------------------------------------------------------------------------------

@@ -4,7 +4,7 @@ Our spheres live in the plane of the plate (MODEL.md section 1): positions are (
 frame, every centre sits at height z = R above the substrate, velocities are relative to the plate.
 These writers add z = R (and v_z = 0) so that OVITO, ParaView or LAMMPS see ordinary 3D spheres;
 the readers drop z again. LAMMPS types are our species plus one: type 1 = smooth (light, species
-0), type 2 = rough (dark, species 1), as in the reference deck ``shared/reference/lammps/in.c1``.
+0), type 2 = rough (dark, species 1), as in the LAMMPS reference deck ``in.c1`` (benchmarks/lammps/).
 Sphere ids are slot indices plus one, stable over a run, so trajectories can be followed.
 
 - :func:`write_lammps_dump` / :func:`read_lammps_dump`: ``ITEM: ATOMS id type x y z radius vx vy vz

@@ -62,7 +62,8 @@ def run_batch(t: dict) -> dict:
 
     Returns:
         ``{"time": [T] s, "replicas": [{"point", "seed", "n0": [n_smooth, n_rough],
-        "n_left": [[T] smooth, [T] rough]}, ...], "wall_seconds" (all of it),
+        "n_left": [[T] smooth, [T] rough], "anatomy": {"reach_hist": [2][B], "exposure": [2]}}, ...],
+        "anatomy": {bin_width, crest_x, edge_x0, edge_dx} (MODEL.md section 13), "wall_seconds" (all of it),
         "run_wall_seconds" (the driven run: its first launch compiles the kernels),
         "steady_wall_seconds" and "steady_steps" (from the first sample to the end, compiled), "dt", "error": None | str,
         "host"}``, plus ``"position"``/``"velocity"`` (R, N, 2) lists with ``keep_state``.
@@ -118,12 +119,16 @@ def run_batch(t: dict) -> dict:
     except SimulationError as exc:
         error = str(exc)
     c = np.asarray(counts, dtype=float)  # (T, R, 2)
+    anatomy = sim.anatomy()  # escape anatomy, MODEL.md section 13
     n0 = [[int((species[r] == s).sum()) for s in (0, 1)] for r in range(R)]
     out = {
         "time": [float(x) for x in times],
         "replicas": [{"point": rep["point"], "seed": int(rep["seed"]), "n0": n0[r],
-                      "n_left": [c[:, r, 0].tolist(), c[:, r, 1].tolist()]}
+                      "n_left": [c[:, r, 0].tolist(), c[:, r, 1].tolist()],
+                      "anatomy": {"reach_hist": anatomy["reach_hist"][r].tolist(),
+                                  "exposure": anatomy["exposure"][r].tolist()}}
                      for r, rep in enumerate(t["replicas"])],
+        "anatomy": {k: float(anatomy[k]) for k in ("bin_width", "crest_x", "edge_x0", "edge_dx")},
         "wall_seconds": _time.perf_counter() - start_wall,
         "run_wall_seconds": _time.perf_counter() - run_start,
         "steady_wall_seconds": _time.perf_counter() - steady["wall"] if steady else 0.0,

@@ -281,18 +281,25 @@ def _record(folder: SweepFolder, plan: Plan, members: Sequence[int], result: Map
         meta = {"id": pid, "values": plan.values[i], "overrides": plan.overrides[i],
                 "seeds": [r["seed"] for r in reps], "batch_wall_seconds": result["wall_seconds"],
                 "batch_replicas": len(result["replicas"]), "dt": result["dt"], "host": result.get("host")}
+        anatomy = None
+        arrays = {"time": t, "n_left": n_left, "n0": n0, "seeds": np.asarray(meta["seeds"])}
+        if result.get("anatomy") and all("anatomy" in r for r in reps):
+            anatomy = dict(result["anatomy"])
+            anatomy["reach_hist"] = np.asarray([r["anatomy"]["reach_hist"] for r in reps], np.int64)
+            anatomy["exposure"] = np.asarray([r["anatomy"]["exposure"] for r in reps], float)
+            arrays.update(reach_hist=anatomy["reach_hist"], exposure=anatomy["exposure"])
         if result["error"]:
             meta.update(status="failed", reason=result["error"])
         else:
-            meta.update(status="completed", row=summarize_point(t, n_left, n0, plan.params[i]))
-        folder.write_point(pid, meta, {"time": t, "n_left": n_left, "n0": n0,
-                                       "seeds": np.asarray(meta["seeds"])})
+            meta.update(status="completed", row=summarize_point(t, n_left, n0, plan.params[i], anatomy=anatomy))
+        folder.write_point(pid, meta, arrays)
 
 
 #: Columns of sweep.csv after the swept keys.
 COLUMNS = ("gamma", "mu_r_ratio", "seeds", "end_time", "n0_light", "n0_dark", "b", "b_err", "b_seed_std",
            "c", "c_err", "c_seed_std", "light_end_mean", "light_end_std", "dark_end_mean", "dark_end_std",
-           "S_mean", "S_std", "S_sem")
+           "S_mean", "S_std", "S_sem", "f_light", "f_dark", "P_light", "P_dark", "lambda_light_d",
+           "lambda_dark_d", "kappa", "kappa_low", "kappa_high", "regime")
 
 
 def load_rows(folder: SweepFolder, plan: Plan) -> list[dict]:

@@ -40,7 +40,7 @@ def _mean_std_sem(v) -> tuple[float, float, float]:
     return float(v.mean()), s, s / math.sqrt(len(v))
 
 
-def summarize_point(time, n_left, n0, params) -> dict[str, Any]:
+def summarize_point(time, n_left, n0, params, anatomy: Mapping | None = None) -> dict[str, Any]:
     """One row of sweep.csv.
 
     Args:
@@ -48,6 +48,8 @@ def summarize_point(time, n_left, n0, params) -> dict[str, Any]:
         n_left: (S, 2, T) spheres left of the crest per seed, species 0 (light) and 1 (dark).
         n0: (S, 2) initial counts per seed and species.
         params: the point's Params (for Gamma and mu_r).
+        anatomy: the engine's escape anatomy of the point's seeds (MODEL.md section 13: a dict with
+            ``reach_hist`` (S, 2, B), ``exposure`` (S, 2) and the bin scalars), or None.
     """
     t = np.asarray(time, float)
     n_left = np.asarray(n_left, float)
@@ -77,7 +79,23 @@ def summarize_point(time, n_left, n0, params) -> dict[str, Any]:
         row[k] = float(getattr(fit, k)) if fit is not None else math.nan
     row.setdefault("b_seed_std", math.nan)
     row.setdefault("c_seed_std", math.nan)
+    row.update(anatomy_columns(anatomy, params))
     return row
+
+
+def anatomy_columns(anatomy: Mapping | None, params) -> dict[str, Any]:
+    """The escape-anatomy columns of sweep.csv (MODEL.md section 13); nan / "" without data."""
+    keys = ("f_light", "f_dark", "P_light", "P_dark", "lambda_light_d", "lambda_dark_d", "kappa",
+            "kappa_low", "kappa_high")
+    if anatomy is None:
+        return {**{k: math.nan for k in keys}, "regime": ""}
+    from ..analysis.anatomy import climb_ratio, compute
+
+    res = compute(anatomy, climb=climb_ratio(params), diameter=params.spheres.diameter)
+    return {"f_light": res.light.rate, "f_dark": res.dark.rate, "P_light": res.light.probability,
+            "P_dark": res.dark.probability, "lambda_light_d": res.light.tail_length_d,
+            "lambda_dark_d": res.dark.tail_length_d, "kappa": res.kappa, "kappa_low": res.kappa_low,
+            "kappa_high": res.kappa_high, "regime": res.regime}
 
 
 def crossings(x, y, y_sem, level: float = SEGREGATED) -> dict[str, Any]:
