@@ -71,12 +71,14 @@ def test_kappa_of_and_climb_ratio():
 
 
 # ---- engine ---------------------------------------------------------------------------------------
-def _lone(mode="serial", foot=0.0, n=1, speed=0.25):
+def _lone(mode="serial", foot=0.0, n=1, speed=0.25, amplitude=0.018, dt="auto", margin=3.0):
     """One (or n, spread in y) light sphere(s) launched from near the left wall up the C2 slope, soft
     contacts so that a step-by-step replay stays cheap."""
     from taichi_seg.simulation import Simulation
 
-    p = taichi_seg.load_params("c2", overrides={"contact.stiffness": 66.13, "hill.foot": foot})
+    p = taichi_seg.load_params("c2", overrides={"contact.stiffness": 66.13, "numerics.max_overlap": 0.3,
+                                              "hill.foot": foot, "drive.amplitude": amplitude,
+                                              "numerics.dt": dt, "anatomy.edge_margin": margin})
     species = np.zeros((1, n), dtype=int)
     sim = Simulation(p, species, arch="cpu", seed=0, mode=mode)
     pos = np.zeros((1, n, 2))
@@ -115,9 +117,10 @@ def _replay(xs, edge, crest, bw):
 
 
 def test_lone_sphere_excursions_counted_exactly():
-    sim, p = _lone(speed=0.16)
+    # weak drive: out, back, off the wall, out again; a coarse step keeps the replay cheap
+    sim, p = _lone(speed=0.12, amplitude=0.008, dt=2.5e-4, margin=1.5)
     xs = []
-    sim.run(6.0, callback=lambda s: xs.append(float(s.x.to_numpy()[0, 0, 0])), every=sim.dt)
+    sim.run(7.0, callback=lambda s: xs.append(float(s.x.to_numpy()[0, 0, 0])), every=sim.dt)
     rec = sim.anatomy()
     x0, dx = p.layer_edge
     expect = _replay(xs, x0 + dx * 1, p.crest_x, rec["bin_width"])
@@ -182,3 +185,24 @@ def test_foot_flat_then_slope_deceleration():
     tan = p.left_slope
     a = 5 / 7 * g * tan / math.sqrt(1 + tan * tan) + p.smooth.mu_r * g
     assert (v0 - v1) / 0.1 == pytest.approx(a, rel=0.02)
+
+
+# ---- calibration on the anatomy (MODEL.md §13) ----------------------------------------------------
+def test_anatomy_misfit_and_growing_table(tmp_path):
+    from taichi_seg.sweep.calibrate import KAPPA_TARGET, anatomy_misfit, extend_table
+
+    b = 0.01737
+    good = anatomy_misfit({"f_light": 0.5, "P_light": b / 0.5, "kappa": 2.5})
+    assert good["anatomy_misfit"] == pytest.approx(0.0, abs=1e-12)
+    thermal = anatomy_misfit({"f_light": 0.5, "P_light": 2 * b / 0.5, "kappa": 1.2})
+    assert thermal["anatomy_misfit"] == pytest.approx(1.0 + (KAPPA_TARGET - 1.2))
+    assert anatomy_misfit({"f_light": 0.5, "P_light": 0.0, "kappa": math.nan})["anatomy_misfit"] >= 10
+    rows = [{"id": "p1", "misfit": 0.5, "regime": "thermal", "values": {"drive.gamma": 0.13}},
+            {"id": "p2", "misfit": 0.2, "regime": "ceiling", "values": {"drive.gamma": 0.125}}]
+    table = extend_table(tmp_path, "stage1", rows)
+    assert [r["id"] for r in table] == ["p2", "p1"]
+    table = extend_table(tmp_path, "seed1-stage1", [{"id": "p1", "misfit": 0.1, "values": {}}])
+    assert len(table) == 3 and table[0]["stage"] == "seed1-stage1"
+    again = extend_table(tmp_path, "stage1", [{"id": "p1", "misfit": 0.4, "values": {}}])
+    assert len(again) == 3  # re-evaluated in the same stage: replaced, not duplicated
+    assert (tmp_path / "table.csv").read_text().count("\n") == 4

@@ -18,6 +18,16 @@ the point's N_l0 and f_d(T) the dark fraction left at the end ("very few d cross
 N_d/N_d0 >= 0.8). A point "matches" when the light rms is <= 0.1 and f_d(T) >= 0.8, and is "near"
 when the light rms is <= 0.15 and f_d(T) >= 0.7; otherwise nothing in the box comes close.
 
+``target="anatomy"`` scores the escape anatomy instead (MODEL.md section 13): the misfit is
+``|log2(r_l / b)| + max(0, KAPPA_TARGET - kappa)`` with r_l = f_l P_l the light escape rate per
+sphere and b the paper's; fitting fractions alone cannot find a point that the thermal bound
+rules out, while this misfit says how far kappa is from what the paper's outcome needs. Every
+point's regime ("thermal", "ceiling", "undetermined") is reported either way.
+
+Every evaluated point of every call is kept in ``table.csv`` / ``table.json`` of the calibration
+folder; a later call with another ``seed`` samples new points into its own stage folders
+(``seed<k>-stage1``, ...) and extends the table, so a search can grow over days.
+
 Search, coarse to fine, each stage one batched sweep (so resumable, on any executor): stage 1 is a
 scrambled Sobol sample of the box (discrete choices drawn from extra Sobol dimensions) at a short
 time and few seeds; stage 2 re-runs the best stage-1 points with more seeds and a longer time,
@@ -60,6 +70,8 @@ DEFAULT_CHOICES: dict[str, tuple] = {
     "hill.absorbing_right_wall": (False, True),
 }
 DARK_TARGET = 0.8  #: N_d/N_d0 at the end must be at least this ("very few d cross")
+KAPPA_TARGET = 2.0  #: kappa the paper's outcome needs at its light rate (MODEL.md section 13)
+TARGETS = ("fractions", "anatomy")
 LIGHT_TOLERANCE = 0.1  #: rms of f_l(t) - f_paper(t) for a match
 
 
@@ -111,7 +123,17 @@ def _sample(box: Mapping[str, tuple], choices: Mapping[str, tuple], n: int, seed
     return out
 
 
-def _score(folder: Path, spec: SweepSpec) -> list[dict]:
+def anatomy_misfit(row: Mapping) -> dict[str, float]:
+    """Misfit of a sweep row's escape anatomy (module docstring, ``target="anatomy"``)."""
+    rate = row.get("f_light", math.nan) * row.get("P_light", math.nan)
+    kappa = row.get("kappa", math.nan)
+    b = PAPER["c2"]["b"]
+    rate_term = abs(math.log2(rate / b)) if rate > 0 and math.isfinite(rate) else 10.0
+    kappa_term = max(0.0, KAPPA_TARGET - kappa) if math.isfinite(kappa) else KAPPA_TARGET
+    return {"anatomy_misfit": rate_term + kappa_term, "light_rate": rate, "kappa_term": kappa_term}
+
+
+def _score(folder: Path, spec: SweepSpec, target: str = "fractions") -> list[dict]:
     plan = plan_sweep(spec)
     sf = SweepFolder(folder)
     scored = []
@@ -122,10 +144,52 @@ def _score(folder: Path, spec: SweepSpec) -> list[dict]:
         per_seed = [misfit(c["time"], c["fraction"][s:s + 1], row["n0_light"])["misfit"]
                     for s in range(c["fraction"].shape[0])]
         m["misfit_seed_std"] = float(np.std(per_seed, ddof=1)) if len(per_seed) > 1 else math.nan
-        scored.append({"values": values, "id": row["id"], "gamma": row["gamma"], **m,
+        am = anatomy_misfit(row)
+        m["fractions_misfit"] = m["misfit"]
+        if target == "anatomy":
+            m["misfit"] = am["anatomy_misfit"]
+            m["misfit_seed_std"] = math.nan
+        scored.append({"values": values, "id": row["id"], "gamma": row["gamma"], **m, **am,
                        "S_mean": row["S_mean"], "S_std": row["S_std"], "light_end_std": row["light_end_std"],
-                       "dark_end_std": row["dark_end_std"]})
+                       "dark_end_std": row["dark_end_std"], "kappa": row.get("kappa", math.nan),
+                       "kappa_low": row.get("kappa_low", math.nan), "kappa_high": row.get("kappa_high", math.nan),
+                       "regime": row.get("regime", ""), "seconds": spec.seconds, "seeds": spec.seeds})
     return sorted(scored, key=lambda r: r["misfit"])
+
+
+TABLE_COLUMNS = ("id", "stage", "seconds", "seeds", "gamma", "misfit", "fractions_misfit", "anatomy_misfit",
+                 "light_end", "dark_end", "light_rate", "kappa", "kappa_low", "kappa_high", "regime", "values")
+
+
+def extend_table(out: Path, stage: str, scored: list[dict]) -> list[dict]:
+    """Add ``scored`` points of ``stage`` to ``table.json`` / ``table.csv`` in ``out`` (kept across
+    calls; a point evaluated again in the same stage replaces its old row). Returns the table."""
+    import csv
+    import io
+
+    from ..recording import atomic_write_text
+
+    path = Path(out) / "table.json"
+    table = json.loads(path.read_text()) if path.exists() else []
+    key = {(r["stage"], r["id"]): i for i, r in enumerate(table)}
+    for r in scored:
+        row = {k: r.get(k) for k in TABLE_COLUMNS if k != "stage"}
+        row["stage"] = stage
+        row = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
+        if (stage, r["id"]) in key:
+            table[key[(stage, r["id"])]] = row
+        else:
+            table.append(row)
+    table.sort(key=lambda r: math.inf if r["misfit"] is None else r["misfit"])
+    atomic_write_text(path, json.dumps(table, indent=1, default=str) + "\n")
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(TABLE_COLUMNS)
+    for r in table:
+        w.writerow(["" if r.get(k) is None else (json.dumps(r[k], sort_keys=True) if k == "values" else r[k])
+                    for k in TABLE_COLUMNS])
+    atomic_write_text(Path(out) / "table.csv", buf.getvalue())
+    return table
 
 
 def _core_seconds(folder: Path) -> float:
@@ -144,7 +208,7 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
               fixed: Mapping[str, Any] | None = None, seed: int = 0, sample_every: float = 5.0,
               executor=None, max_replicas: int = 32, log: Callable[[str], None] | None = None,
               result_path: str | Path | None = None, command=None, n_smooth: int | None = None,
-              n_rough: int | None = None, equilibration: float | None = None) -> dict:
+              n_rough: int | None = None, equilibration: float | None = None, target: str = "fractions") -> dict:
     """Coarse-to-fine search (module docstring); returns the result dict (also in calibration.json).
 
     Args:
@@ -158,6 +222,7 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
         n_smooth, n_rough, equilibration: replace the scenario's (small values for smoke tests).
         result_path: also write the small result JSON here (``{"name", "how", "overrides", ...}``,
             what ``taichi_seg.analysis.report.load_calibration`` reads).
+        target: "fractions" (the paper's curves) or "anatomy" (light rate and kappa, MODEL.md 13).
     """
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
     box = dict(DEFAULT_BOX if box is None else box)
@@ -168,6 +233,9 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
         choices.pop(k, None)
     if points < 2:
         raise ConfigError("--points must be at least 2 (one per stage)")
+    if target not in TARGETS:
+        raise ConfigError(f"--target must be one of {', '.join(TARGETS)} (got {target!r})")
+    prefix = "" if seed == 0 else f"seed{seed}-"  # seed 0 keeps the original layout
     n1 = max(1, min(points - 1, int(round(points * coarse_fraction))))
     n2 = points - n1
     refine = max(1, min(refine, n1, n2))
@@ -191,8 +259,9 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
         f"{seeds} seeds x {seconds:g} s ({cost1 + cost2:.0f} replica-seconds simulated)")
     stage1 = _sample(box, choices, n1, seed)
     spec1 = SweepSpec(points=tuple(stage1), seeds=coarse_seeds, seconds=coarse_seconds, **common)
-    run_sweep(spec1, out / "stage1", executor, log=log, command=command)
-    scored1 = _score(out / "stage1", spec1)
+    run_sweep(spec1, out / f"{prefix}stage1", executor, log=log, command=command)
+    scored1 = _score(out / f"{prefix}stage1", spec1, target)
+    extend_table(out, f"{prefix}stage1", scored1)
     if not scored1:
         raise ConfigError("calibrate: stage 1 produced no finished point")
     parents = [r["values"] for r in scored1[:refine]]
@@ -203,11 +272,12 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
         if k > 1:
             stage2 += _sample(box, choices, k - 1, seed + 1 + i, centre=parent, shrink=shrink)
     spec2 = SweepSpec(points=tuple(stage2), seeds=seeds, seconds=seconds, **common)
-    run_sweep(spec2, out / "stage2", executor, log=log, command=command)
-    scored2 = _score(out / "stage2", spec2)
+    run_sweep(spec2, out / f"{prefix}stage2", executor, log=log, command=command)
+    scored2 = _score(out / f"{prefix}stage2", spec2, target)
+    table = extend_table(out, f"{prefix}stage2", scored2)
     best = scored2[0] if scored2 else scored1[0]
     wall = _time.perf_counter() - t0
-    core_seconds = _core_seconds(out / "stage1") + _core_seconds(out / "stage2")
+    core_seconds = _core_seconds(out / f"{prefix}stage1") + _core_seconds(out / f"{prefix}stage2")
     best_plan = plan_sweep(spec2 if scored2 else spec1)
     overrides = {k: v for k, v in fixed.items() if k != "numerics.dt"}  # dt: recorded, not shipped
     overrides.update(best_plan.overrides[best_plan.ids.index(best["id"])])
@@ -240,6 +310,9 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
                    "wall_seconds_this_call": wall,
                    "folder": str(out)},
         "stage1_top": scored1[:5], "stage2": scored2,
+        "target": target, "regime": best.get("regime", ""), "kappa": best.get("kappa"),
+        "regimes": {k: sum(1 for r in table if r.get("regime") == k) for k in ("thermal", "ceiling", "undetermined")},
+        "table_points": len(table),
         "paper": {"b": PAPER["c2"]["b"], "c": PAPER["c2"]["c"], "dark_target": DARK_TARGET,
                   "light_tolerance": LIGHT_TOLERANCE},
     }
@@ -248,8 +321,10 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
     if result_path is not None:
         Path(result_path).write_text(text)
     log(f"calibrate: best misfit {best['misfit']:.3f} (light rms {best['light_rms']:.3f}, dark left "
-        f"{best['dark_end']:.2f}) -> {verdict}; {wall:.0f} s wall")
+        f"{best['dark_end']:.2f}, kappa {best.get('kappa', math.nan):.2f}, {best.get('regime') or 'no'} regime) "
+        f"-> {verdict}; {wall:.0f} s wall; table.csv holds {len(table)} points")
     return result
 
 
-__all__ = ["DEFAULT_BOX", "DEFAULT_CHOICES", "calibrate", "misfit"]
+__all__ = ["DEFAULT_BOX", "DEFAULT_CHOICES", "KAPPA_TARGET", "TARGETS", "anatomy_misfit", "calibrate",
+           "extend_table", "misfit"]

@@ -97,9 +97,10 @@ def cmd_calibrate(args) -> int:
                        choices=choices, fixed=_overrides(args.fix), seed=args.seed, sample_every=args.sample_every,
                        executor=_executor(args), max_replicas=args.max_replicas, result_path=args.result,
                        command=["taichi-seg", *sys.argv[1:]], n_smooth=args.n_smooth, n_rough=args.n_rough,
-                       equilibration=args.equilibration)
+                       equilibration=args.equilibration, target=args.target)
     print(f"{result['verdict']}: misfit {result['misfit']:.3f} (light rms {result['light_rms']:.3f}, "
-          f"dark left {result['dark_end']:.2f}, light left {result['light_end']:.2f}); "
+          f"dark left {result['dark_end']:.2f}, light left {result['light_end']:.2f}, "
+          f"regime {result['regime'] or 'undetermined'}); "
           f"{json.dumps(result['overrides'])}", file=sys.stderr)
     print(out)
     return 0
@@ -149,6 +150,8 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--choices", action="append", metavar="KEY=A,B", help="set or add a discrete choice")
     p.add_argument("--out", help="calibration folder (stage1/, stage2/, calibration.json)")
     p.add_argument("--result", help="also write the result JSON here")
+    p.add_argument("--target", choices=("fractions", "anatomy"), default="fractions",
+                   help="misfit: the paper's curves, or the escape anatomy (light rate and kappa, MODEL.md 13)")
     _add_execution(p)
     p.set_defaults(func=cmd_calibrate)
 

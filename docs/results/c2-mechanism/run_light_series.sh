@@ -5,7 +5,7 @@
 # Run from a checkout with the package installed: bash run_light_series.sh PYTHON OUTDIR
 set -euo pipefail
 PY=${1:-.venv/bin/python}; OUT=${2:-data}; HERE=$(cd "$(dirname "$0")" && pwd)
-for spec in 25:6 50:8 75:11 100:14; do
+for spec in ${SERIES:-25:6 50:8 100:14 75:11}; do
   n=${spec%%:*}; xp=${spec##*:}
   [ -f "$OUT/light_n$n.json" ] && continue
   nice -n 5 "$PY" "$HERE/escape_probe.py" --name "light_n$n" --seconds 300 --seeds 0,1,2,3 \
