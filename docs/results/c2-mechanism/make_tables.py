@@ -35,7 +35,7 @@ def _groups(res):
 
 def _frac(res, idx, t_target, species):
     t = np.asarray(res["counts_t"])
-    if t_target > t[-1] + 1e-6:
+    if t_target > t[-1] + 2.0:
         return None
     j = int(np.argmin(np.abs(t - t_target)))
     c = np.asarray(res["counts"], float)  # (T, R, 2)
@@ -185,6 +185,74 @@ def light_table(files):
     return "\n".join(rows)
 
 
+ROWS = (("n100_base_e", "base", 0.1123), ("n100_W1.5x", "W1.5x", 0.16845), ("n100_W2x", "W2x", 0.2246),
+        ("n100_wide", "W3x", 0.3369), ("n30_narrow", "W/3", 0.03743), ("n30_k1e3", "W", 0.1123))
+
+RANK = (("n100_base_e", "base", "base (e = 0.90, nu = mean, walls, compact fill)"),
+        ("n100_base_e", "e0.949", "sphere restitution e = sqrt(0.9)"),
+        ("n100_nu", "nu0", "sphere friction nu = 0"), ("n100_nu", "nu0.3", "sphere friction nu = 0.3"),
+        ("n100_wallfric", "nuw0", "wall friction nu_w = 0"), ("n100_wallfric", "nuw0.3", "wall friction nu_w = 0.3"),
+        ("n100_rollslide", "roll_while_sliding", "rolling friction also while sliding"),
+        ("n100_fill", "fill_random", "start fill random over the left half"),
+        ("n100_periodic", "periodic", "periodic transverse boundaries"),
+        ("n100_speed_lo", "v0.05", "start speed 0.05 sqrt(g d)"), ("n100_speed_hi", "v1.0", "start speed 1.0 sqrt(g d)"),
+        ("n100_foot", "foot0.15", "hill.foot = 0.15 (flat approach)"),
+        ("n100_foot30", "foot0.30", "hill.foot = 0.30 (flat approach)"),
+        ("n100_base_k1e4", "base_k1e4", "base at the reference k = 1e4 m g/d"))
+
+
+def _anat(res, idx):
+    if "anatomy" in res:
+        return engine_anatomy(res, idx, climb_of(res))
+    return an.compute(probe_record(res, idx), climb=climb_of(res), diameter=D)
+
+
+def rows_table(data):
+    out = []
+    for name, lab, width in ROWS:
+        f = data / f"{name}.json"
+        if not f.exists():
+            out.append(f"| {name} | not run | | | | | | | |")
+            continue
+        res = json.loads(f.read_text())
+        idx = _groups(res)[lab]
+        n = int((np.asarray(res["species"])[idx[0]] >= 0).sum())
+        a = _anat(res, idx)
+        out.append(f"| {n} | {width * 100:.2f} cm ({width / 0.1123:.2g} W) | {n * D / width:.1f} | "
+                   f"{_pm(_frac(res, idx, 120, 0))} | {_pm(_frac(res, idx, 120, 1))} | {_fmt(a.light.probability, 4)} | "
+                   f"{_fmt(a.light.tail_length_d, 1)} | {_fmt(a.kappa)} [{_fmt(a.kappa_low)}-{_fmt(a.kappa_high)}] | "
+                   f"{a.regime} |")
+    return "\n".join(out)
+
+
+def rank_table(data):
+    head = ["| option | light left 120 s | dark left 120 s | light rate f_l P_l [1/s] | P_l / P_d | "
+            "lambda l / d [d] | kappa [16-84 %] | regime | seeds |", "|---|---|---|---|---|---|---|---|---|"]
+    rows, missing = [], []
+    for name, lab, text in RANK:
+        f = data / f"{name}.json"
+        if not f.exists():
+            missing.append(text)
+            continue
+        res = json.loads(f.read_text())
+        idx = _groups(res).get(lab)
+        if idx is None:
+            missing.append(text)
+            continue
+        a = _anat(res, idx)
+        rate = a.light.rate * a.light.probability
+        rows.append((a.kappa if math.isfinite(a.kappa) else -1,
+                     f"| {text} | {_pm(_frac(res, idx, 120, 0))} | {_pm(_frac(res, idx, 120, 1))} | {_fmt(rate, 4)} | "
+                     f"{_fmt(a.light.probability, 4)} / {_fmt(a.dark.probability, 4)} | "
+                     f"{_fmt(a.light.tail_length_d, 1)} / {_fmt(a.dark.tail_length_d, 1)} | {_fmt(a.kappa)} "
+                     f"[{_fmt(a.kappa_low)}-{_fmt(a.kappa_high)}] | {a.regime} | {len(idx)} |"))
+    rows.sort(key=lambda r: -r[0])
+    text = "\n".join(head + [r[1] for r in rows])
+    if missing:
+        text += "\n\nNot run in this session (queued, the 2-core budget ran out): " + "; ".join(missing) + "."
+    return text
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     data = Path(argv[0] if argv else Path(__file__).parent / "data")
@@ -192,6 +260,10 @@ def main(argv=None):
     mixed = sorted(p for p in data.glob("*.json") if not p.name.startswith("light_"))
     print("## Light-only series (paper's Fig. 4)\n")
     print(light_table(light))
+    print("\n## Rows at the wall\n")
+    print(rows_table(data))
+    print("\n## Open choices ranked by kappa (N = 50 + 50)\n")
+    print(rank_table(data))
     print("\n## Mixed runs: fractions left, excursions, kappa\n")
     print(mixed_table(mixed))
 
