@@ -8,8 +8,8 @@ b, c put in, within a few standard errors.
 import numpy as np
 import pytest
 
-from taichi_seg.analysis.escape import (PAPER, ensemble_mean, escape_curve, fit_ensemble, fit_escape,
-                                        fit_escape_shared, fit_exponential)
+from taichi_seg.analysis.escape import (NOT_DESCRIBED, PAPER, ensemble_mean, escape_curve, fit_ensemble,
+                                        fit_escape, fit_escape_shared, fit_exponential)
 
 B, C = PAPER["c2"]["b"], PAPER["c2"]["c"]
 T = np.arange(0.0, 601.0, 5.0)
@@ -72,10 +72,16 @@ def test_n0_is_fitted_without_a_sample_at_zero():
 
 
 def test_growing_curve_does_not_decay():
+    # N0 = 60 > b/c: the closed form rises; outside the domain of an escape curve
     t = np.linspace(0, 100, 41)
-    fit = fit_escape(t, escape_curve(t, B, C, 60.0), n0=60.0)
-    assert not fit.decays and fit.a0 < 0
-    assert fit.b == pytest.approx(B, rel=1e-4)
+    n = escape_curve(t, B, C, 60.0)
+    free = fit_escape(t, n, n0=60.0, constrained=False)
+    assert not free.decays and free.a0 < 0
+    assert free.b == pytest.approx(B, rel=1e-4)
+    assert not free.describes and "leaves the model's domain" in free.verdict
+    fit = fit_escape(t, n, n0=60.0)                   # held to the domain: no decay, not described
+    assert not fit.decays and fit.c >= 0 and fit.a0 >= 0
+    assert not fit.describes and NOT_DESCRIBED in fit.verdict and "too few escapes" in fit.verdict
 
 
 def test_exponential_data():
@@ -136,3 +142,109 @@ def test_curvature_with_b_fixed_grows_with_n0():
         assert curv == pytest.approx(cl * n0 / bl, abs=max(4 * err, 0.01))   # 0.24, 0.48, 0.72, 0.96
         got.append(curv)
     assert np.all(np.diff(got) > 0)
+
+
+# ---- the model's domain and the verdict ---------------------------------------------------------
+def _death_process(b, c, n0, t, rng, replicas):
+    """Counts of ``replicas`` runs in which each of N spheres leaves at the rate b - cN (exact
+    event times), sampled at ``t``: the stochastic process whose mean the model describes."""
+    out = np.zeros((replicas, len(t)))
+    for r in range(replicas):
+        n, now, k = int(n0), 0.0, 0
+        while k < len(t):
+            rate = max(b - c * n, 0.0) * n
+            now += rng.exponential(1.0 / rate) if rate > 0 else np.inf
+            while k < len(t) and t[k] < now:
+                out[r, k] = n
+                k += 1
+            n -= 1
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_runs_of_the_model_are_described(seed):
+    counts = _death_process(B, C, 50, T, np.random.default_rng(seed), 4)
+    ens = fit_ensemble(T, counts)
+    fit = ens.fit
+    assert fit.describes and fit.verdict.startswith("describes the curve")
+    assert fit.b > 0 and fit.c >= 0 and fit.a0 > 0 and fit.decays
+    # four runs of 50 spheres: b within 20 %, c within a factor 2 (the crowding term is weakly set)
+    assert fit.b == pytest.approx(B, rel=0.2) and 0.5 * C < fit.c < 2.0 * C
+    assert fit.chi2_counting < 2.0 and np.isfinite(fit.chi2_red)
+    assert np.isfinite(fit.b_err) and np.isfinite(fit.c_err) and fit.b_err > 0
+    d = ens.to_dict()["fit"]
+    assert d["describes"] is True and d["rms"] == fit.residual and d["verdict"] == fit.verdict
+
+
+def test_flat_curve_is_not_described():
+    n = np.full(T.shape, 50.0)
+    for fit in (fit_escape(T, n), fit_exponential(T, n)):
+        assert not fit.describes and "too few escapes (0 of N0 = 50" in fit.verdict
+        assert NOT_DESCRIBED.replace("the paper's model", "") in fit.verdict
+    fit = fit_escape(T, n)
+    assert fit.b >= 0 and fit.c >= 0 and fit.predict([600.0])[0] > 49.9    # the fitted curve stays flat
+
+
+def test_one_or_two_noisy_escapes_are_too_few():
+    rng = np.random.default_rng(4)
+    n = 50.0 - (T > 200) - (T > 450) + rng.integers(-1, 2, T.shape) * (T > 0)   # +-1 recrossings
+    fit = fit_escape(T, n, n0=50.0)
+    assert fit.escaped < 3 and not fit.describes and fit.verdict.startswith(NOT_DESCRIBED)
+    assert "too few escapes" in fit.verdict
+    assert not fit_exponential(T, n, n0=50.0).describes
+
+
+@pytest.mark.parametrize("curve", ["hyperbolic", "two populations"])
+def test_curve_that_needs_negative_c_is_not_described(curve):
+    # a per-sphere escape rate that falls as spheres leave (c < 0 in the model's terms), as the
+    # quick run's "b = 1.2e-10, c = -2.8e-05" fit asked for; the mean of four runs
+    if curve == "hyperbolic":                         # dN/dt = -k N^2 / N0: b = 0, c = -k / N0
+        n = 50.0 / (1.0 + 0.02 * T)
+    else:                                             # half leave fast, half slowly
+        n = 25.0 * np.exp(-0.05 * T) + 25.0 * np.exp(-0.003 * T)
+    free = fit_escape(T, n, constrained=False)
+    assert free.c < 0 and not free.describes          # what an unconstrained fit reports
+    fit = fit_escape(T, n, replicas=4)
+    assert fit.b >= 0 and fit.c >= 0 and fit.a0 >= 0  # held to the domain ...
+    assert fit.at_bound == "c = 0 (pure exponential)" and fit.free_c < 0
+    assert not fit.describes and "poor fit" in fit.verdict and fit.chi2_counting > 4   # ... and judged
+    expo = fit_exponential(T, n, replicas=4)
+    assert not expo.describes and expo.verdict.startswith("the exponential does not describe")
+
+
+def test_ensemble_of_a_curve_outside_the_model_says_so():
+    rng = np.random.default_rng(2)
+    counts = np.round(50.0 / (1.0 + 0.02 * T) + rng.normal(0, 1.0, (4, len(T))))
+    counts[:, 0] = 50
+    ens = fit_ensemble(T, counts)
+    assert not ens.fit.describes and not ens.exponential.describes
+    d = ens.to_dict()
+    assert d["fit"]["describes"] is False and d["fit"]["verdict"].startswith(NOT_DESCRIBED)
+    assert d["fit"]["c"] >= 0 and d["fit"]["free_c"] < 0
+    assert d["exponential"]["describes"] is False
+
+
+def test_shared_fit_verdicts():
+    bl, cl = PAPER["c2-light"]["b"], PAPER["c2-light"]["c"]
+    rng = np.random.default_rng(8)
+    good = [(T, escape_curve(T, bl, cl, n0) + rng.normal(0, 0.5, T.shape), float(n0)) for n0 in (25, 50, 75)]
+    fit = fit_escape_shared(good)
+    assert fit.describes and fit.c >= 0 and all(fit.b - fit.c * x > 0 for x in fit.n0s)
+    flat = [(T, np.full(T.shape, float(n0)), float(n0)) for n0 in (25, 50, 75)]
+    fit = fit_escape_shared(flat)
+    assert not fit.describes and "too few escapes" in fit.verdict
+    assert fit.b >= 0 and fit.c >= 0
+
+
+def test_legend_states_the_verdict():
+    from taichi_seg.analysis import plots
+
+    good = fit_escape(T, escape_curve(T, B, C, 50.0) + np.random.default_rng(1).normal(0, 0.5, T.shape))
+    bad = fit_escape(T, 50.0 / (1.0 + 0.02 * T), replicas=4)
+    assert NOT_DESCRIBED not in plots.fit_label(good) and "±" in plots.fit_label(good)
+    assert "rms" in plots.fit_label(good)
+    assert plots.fit_label(bad).split("\n")[1].startswith(NOT_DESCRIBED + " (poor fit")
+    ax = plots.plot_escape(T, 50.0 / (1.0 + 0.02 * T), fit=[bad, fit_exponential(T, 50.0 / (1.0 + 0.02 * T))])
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any(NOT_DESCRIBED in t for t in texts)
+    assert any("the exponential does not describe this curve" in t for t in texts)

@@ -62,6 +62,8 @@ def test_analyze_c2_run_writes_fit_json_and_figures(tmp_path):
     assert light["fit"]["b"] == pytest.approx(PAPER["c2"]["b"], rel=0.1)
     assert light["fit"]["c"] == pytest.approx(PAPER["c2"]["c"], rel=0.1)
     assert light["fit"]["decays"] and len(light["replica_fits"]) == 4
+    # the closed form is described; an exponential is not (the paper's initial curvature)
+    assert light["fit"]["describes"] and not light["exponential"]["describes"]
     assert light["fraction_left_end"]["mean"] < 0.02
     dark = data["escape"]["groups"][0]["species"]["dark"]
     assert dark["fraction_left_end"]["mean"] == pytest.approx(np.exp(-2e-4 * 600), abs=0.05)
@@ -81,6 +83,7 @@ def test_analyze_light_only_groups(tmp_path):
     assert shared["b"] == pytest.approx(PAPER["c2-light"]["b"], rel=0.1)
     assert shared["c"] == pytest.approx(PAPER["c2-light"]["c"], rel=0.1)
     assert data["escape"]["light_only_curvature"]["increasing"]
+    assert shared["describes"] and shared["verdict"].startswith("describes the curve")
     assert (folder / "fig_light_only.png").exists() and (folder / "fig_light_only.pdf").exists()
 
 
@@ -252,3 +255,19 @@ def test_report_does_not_judge_fits_without_escapes(tmp_path):
     row = next(line for line in text.splitlines() if line.startswith("| C2 fitted b"))
     assert "not determined" in row and "| n/a |" in row
     assert "C2 light left" in text.split("## Where we differ")[1]   # nothing escaped: that differs
+
+
+def test_report_says_when_the_model_does_not_describe_the_curve(tmp_path):
+    # light spheres leave fast, then slowly: dN/dt = -k N^2 / N0 (b ~ 0, c < 0), outside the model
+    runs = {"c2": synthetic_c2_run(tmp_path / "c2", b=1e-7, c=-4e-4, dark_rate=0.0, noise=0.5)}
+    text = write_report(tmp_path / "out", runs).read_text()
+    an = json.loads((runs["c2"] / "analysis.json").read_text())
+    light = an["escape"]["groups"][0]["species"]["light"]
+    assert light["fit"]["describes"] is False and light["fit"]["c"] >= 0 and light["fit"]["free_c"] < 0
+    assert light["fit"]["verdict"].startswith("the paper's model does not describe this curve")
+    assert light["exponential"]["describes"] is False
+    row = next(line for line in text.splitlines() if line.startswith("| C2 fitted b"))
+    assert "the paper's model does not describe this curve" in row and "**differ**" in row
+    assert "C2 fitted b" in text.split("## Where we differ")[1]
+    quality = next(line for line in text.splitlines() if line.startswith("| C2 light: does the model"))
+    assert "the exponential does not describe this curve" in quality

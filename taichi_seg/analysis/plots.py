@@ -166,12 +166,48 @@ def plot_mixing_index(time, index, ax=None, label=None):
 
 
 # ---- C2: escape curves ------------------------------------------------------------------------
+def _pm(value, err, fmt=".3g") -> str:
+    if err is None or not np.isfinite(err) or err <= 0:
+        return f"{value:{fmt}}"
+    return f"{value:{fmt}}±{err:.1g}"
+
+
+def fit_label(fit) -> str:
+    """Legend text of an EscapeFit / ExponentialFit / SharedEscapeFit: values with standard
+    errors and rms when the model describes the curve; otherwise the values, then the verdict
+    (":data:`~taichi_seg.analysis.escape.NOT_DESCRIBED`" and why) on a second line."""
+    from .escape import NOT_DESCRIBED
+
+    bound = getattr(fit, "at_bound", "")
+    if hasattr(fit, "b"):
+        c_text = "0 (bound)" if bound.startswith("c = 0") else _pm(fit.c, fit.c_err, ".2g")
+        text = f"fit b={_pm(fit.b, fit.b_err)}, c={c_text} 1/s"
+        who = "the paper's model"
+    else:
+        text = f"exp. fit rate={_pm(fit.rate, fit.rate_err)} 1/s"
+        who = "the exponential"
+    rms = getattr(fit, "residual", float("nan"))
+    if not hasattr(fit, "describes"):
+        return text
+    if fit.describes:
+        text += f", rms {rms:.2g} spheres"
+        if bound and not bound.startswith("c = 0"):
+            text += f" (at bound {bound.split(' (')[0]})"
+        return text
+    verdict = fit.verdict or NOT_DESCRIBED
+    why = verdict.split(": ", 1)[1].split(" (")[0] if ": " in verdict else ""
+    head = NOT_DESCRIBED.replace("the paper's model", who)
+    return f"{text}\n{head}" + (f" ({why})" if why else "")
+
+
 def plot_escape(time, mean, std=None, fit=None, ax=None, species: int = 0, label=None,
                 colour=None, marker=None, every: int | None = None):
     """Mean count left of the crest with error bars (std), and the fitted curve (EPL Figs. 3, 5).
 
     Args:
-        time: (T,) [s]; mean, std: (T,) [spheres]; fit: an EscapeFit/ExponentialFit or None.
+        time: (T,) [s]; mean, std: (T,) [spheres]; fit: an EscapeFit/ExponentialFit, a list of
+            them (the first solid, the others dash-dotted), or None. A fit whose model does not
+            describe the curve is drawn dotted and says so in the legend (:func:`fit_label`).
         species: 0 light or 1 dark (sets marker and colour); every: plot every n-th point
             (None: about 40 points).
     """
@@ -185,13 +221,13 @@ def plot_escape(time, mean, std=None, fit=None, ax=None, species: int = 0, label
     ax.errorbar(time[sl], mean[sl], yerr=None if std is None else np.asarray(std)[sl], ls="none",
                 color=colour, ms=4, capsize=2, elinewidth=0.8,
                 label=label if label is not None else SPECIES_LABELS[species], **style)
-    if fit is not None:
+    for i, f in enumerate(fit if isinstance(fit, (list, tuple)) else [fit]):
+        if f is None:
+            continue
         tt = np.linspace(0.0, time.max(), 300)
-        if hasattr(fit, "b"):
-            lab = f"fit b={fit.b:.4g}, c={fit.c:.3g}"
-        else:
-            lab = f"exp. fit rate={fit.rate:.4g}"
-        ax.plot(tt, fit.predict(tt), "-", color=colour, lw=1.2, label=lab)
+        good = getattr(f, "describes", True)
+        ls = ("-" if i == 0 else "-.") if good else ":"
+        ax.plot(tt, f.predict(tt), ls, color=colour, lw=1.2 if i == 0 else 0.9, label=fit_label(f))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("N left of crest")
     ax.set_ylim(bottom=0)
@@ -203,7 +239,8 @@ def plot_escape_ensemble(ensembles, ax=None, title=None):
     """Both species of one C2 run: ``ensembles`` maps species (0, 1) -> EnsembleFit."""
     ax = _axes(ax)
     for s, ens in sorted(ensembles.items()):
-        plot_escape(ens.time, ens.mean, ens.std, fit=ens.fit if s == 0 else None, ax=ax, species=s)
+        plot_escape(ens.time, ens.mean, ens.std, fit=[ens.fit, ens.exponential] if s == 0 else None,
+                    ax=ax, species=s)
     if title:
         ax.set_title(title, fontsize=9)
     return ax
@@ -252,11 +289,11 @@ def plot_light_only(groups, shared=None, ax=None, paper=None):
             ax.plot(tt, escape_curve(tt, paper[0], paper[1], ens.n0), "--", color=col, lw=0.8)
     note = []
     if shared is not None:
-        note.append(f"lines: shared fit b={shared.b:.4g}, c={shared.c:.3g}")
+        note.append("lines: shared " + fit_label(shared).replace("\n", "; "))
     if paper is not None:
         note.append(f"dashed: paper b={paper[0]}, c={paper[1]}")
     if note:
-        ax.set_title("; ".join(note), fontsize=8)
+        ax.set_title("\n".join(note), fontsize=8)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("$N_l$ left of crest")
     ax.set_ylim(bottom=0)

@@ -12,7 +12,9 @@ tolerance stands in for them):
 
 - fitted b, c: |ours - paper| <= max(2 sigma, 25 % of the paper value), sigma the replica spread
   (the fit's standard error when there is one replica or a shared fit); "n/a" when fewer than
-  5 % of the spheres escaped (no decay to fit) or the standard error is undetermined;
+  5 % of the spheres escaped (no decay to fit) or the standard error is undetermined; "differ"
+  with "the paper's model does not describe this curve" when the fit (held to b, c >= 0,
+  b - c N0 >= 0) is poor (analysis/escape.py's verdict);
 - C1 at 16 min: the colour-shuffle p-value >= 0.05 / R in every replica (binomial-consistent);
   at 1 min: p < 0.01 in every replica (not binomial);
 - C2 light left at the end: N_l/N_l0 <= (paper curve at that time) + 0.3; dark left >= 0.8;
@@ -32,7 +34,7 @@ from pathlib import Path
 from typing import Callable, Mapping
 
 from ..errors import TaichiSegError
-from .escape import PAPER, escape_curve
+from .escape import CHI2_MAX, NOT_DESCRIBED, PAPER, escape_curve
 from .run import SHUFFLE_PERMUTATIONS, analyze_run
 
 #: Keys of the runs in a reproduction, in report order.
@@ -142,11 +144,16 @@ def _verdict(ok) -> str:
 MIN_ESCAPED = 0.05
 
 
-def _compare_fit(value, err, spread, paper, left=None) -> tuple[str, str]:
+def _compare_fit(value, err, spread, paper, left=None, fit=None) -> tuple[str, str]:
     if value is None:
         return "no fit", "n/a"
     if left is not None and left > 1 - MIN_ESCAPED:
         return f"not determined: N/N0 = {left:.2f} left at the end", "n/a"
+    if isinstance(fit, dict) and fit.get("describes") is False:
+        verdict = fit.get("verdict") or NOT_DESCRIBED
+        # too few escapes: nothing to judge; a poor fit: our curve's shape is not the paper's
+        return (f"{value:.4g}, but {verdict}",
+                "n/a" if "too few escapes" in verdict else "differ")
     sigma = spread if spread not in (None, 0.0) else err
     if sigma is None or not math.isfinite(sigma):
         return f"{value:.4g} (standard error not determined)", "n/a"
@@ -192,13 +199,21 @@ def _rows_for(an: Mapping[str, dict]) -> dict[str, tuple[str, str]]:
         left = _fraction(c2, "light")[0]
         for p in ("b", "c"):
             spread = _get(light, f"replica_{p}", "std")
-            out[f"c2_{p}"] = _compare_fit(_get(fit, p), _get(fit, f"{p}_err"), spread, PAPER["c2"][p], left)
+            out[f"c2_{p}"] = _compare_fit(_get(fit, p), _get(fit, f"{p}_err"), spread, PAPER["c2"][p], left,
+                                          fit)
         dec = _get(fit, "decays")
         if left is not None and left > 1 - MIN_ESCAPED:
             out["c2_decays"] = ("not determined (no escape to fit)", "n/a")
+        elif isinstance(fit, dict) and fit.get("describes") is False:
+            out["c2_decays"] = (fit.get("verdict") or NOT_DESCRIBED, "n/a")
         else:
             out["c2_decays"] = (("yes" if dec else "no") if dec is not None else "no fit",
                                 _verdict(None if dec is None else bool(dec)))
+        fits = [(name, _get(light, key)) for name, key in (("model", "fit"), ("exponential", "exponential"))]
+        fits = [(name, f) for name, f in fits if isinstance(f, dict)]
+        if fits:
+            out["c2_fit_quality"] = ("; ".join(f"{name}: rms {_num(f.get('rms', f.get('residual')), '.2g')} spheres, "
+                                               f"{f.get('verdict') or 'no verdict'}" for name, f in fits), "n/a")
         t_end = _get(an.get("c2"), "escape", "time_end")
         n0 = _get(light, "n0") or 50.0
         paper_frac = float(escape_curve([t_end], PAPER["c2"]["b"], PAPER["c2"]["c"], n0)[0] / n0)
@@ -219,7 +234,7 @@ def _rows_for(an: Mapping[str, dict]) -> dict[str, tuple[str, str]]:
     if shared and "b" in shared:
         for p in ("b", "c"):
             out[f"light_{p}"] = _compare_fit(shared[p], shared[f"{p}_err"], None, PAPER["c2-light"][p],
-                                             light_left)
+                                             light_left, shared)
     curv = _get(light_run, "light_only_curvature")
     if curv and light_left is not None and light_left > 1 - MIN_ESCAPED:
         out["light_curvature"] = (f"not determined: N/N0 >= {light_left:.2f} left at the end", "n/a")
@@ -248,6 +263,8 @@ QUANTITIES = (
     ("c2_b", "C2 fitted b [1/s] (fit to the mean; ± replica spread)", f"{PAPER['c2']['b']}"),
     ("c2_c", "C2 fitted c [1/s]", f"{PAPER['c2']['c']}"),
     ("c2_decays", "C2 fit decays (b - c N0 > 0)", "yes"),
+    ("c2_fit_quality", "C2 light: does the model (and an exponential) describe our curve?",
+     "the model, with initial curvature"),
     ("c2_light_left", "C2 light left, N_l/N_l0 at the end", "≈ 0 (all l cross)"),
     ("c2_dark_left", "C2 dark left, N_d/N_d0 at the end", f"most (≥ {DARK_MIN}; very few d cross)"),
     ("c2_separation", "C2 separation N_d/N_d0 - N_l/N_l0", f"strong (≥ {SEPARATION_MIN})"),
@@ -333,7 +350,10 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
         lines.append(f"| {text} | {paper} | " + " | ".join(cells) + " |")
     lines += ["", "Verdicts: fitted b, c agree when within max(2 sigma, 25 %) of the paper (the paper "
               "states no uncertainty); sigma is the replica spread, or the fit's standard error; not judged when "
-              "fewer than 5 % escaped. C1 uses "
+              "fewer than 5 % escaped. Fits are held to the model's domain (b >= 0, c >= 0, b - c N0 >= 0); "
+              f"where the constrained fit is poor (reduced chi2 against the counting noise above "
+              f"{CHI2_MAX:g}) the row says \"{NOT_DESCRIBED}\" and differs; with too few escapes it is not "
+              "judged. C1 uses "
               f"the colour-shuffle test ({SHUFFLE_PERMUTATIONS} permutations): binomial-consistent when p ≥ 0.05/R in "
               "every replica, not binomial when p < 0.01. C2 bands: light left ≤ paper curve + 0.3, dark "
               "left ≥ 0.8, separation ≥ 0.5 (MODEL.md section 10). Ablation (i): both species ≤ 0.05 left; "
