@@ -134,7 +134,14 @@ def test_hill_is_shaded_only_in_c2(c1, c2):
     y = 0.5 * c1.box.width
     left, right = (0.25 * c1.box.length, y), (0.75 * c1.box.length, y)
     assert np.array_equal(flat[lay.pixel_of(*left)], flat[lay.pixel_of(*right)])
-    assert hill[lay.pixel_of(*left)].mean() > hill[lay.pixel_of(*right)].mean() + 10
+    # lit left slope, shaded right one: as much as hill_tone says (kept small for the contrast)
+    from taichi_seg.render.scene import hill_tone
+
+    tones = hill_tone([left[0], right[0]], c2.crest_x, c2.box.length)
+    want = np.mean(style.palette.plate) * 255 * (tones[0] - tones[1])
+    assert want > 3
+    got = hill[lay.pixel_of(*left)].mean() - hill[lay.pixel_of(*right)].mean()
+    assert got == pytest.approx(want, abs=1.5)
 
 
 def test_overlay_writes_text_in_the_band(c2):
@@ -144,6 +151,73 @@ def test_overlay_writes_text_in_the_band(c2):
     img = on.render(_snapshot(POS, SPECIES))
     assert (img[:band].mean(axis=2) < 100).sum() > 50  # dark glyph pixels
     assert off.style.band_px == 0 and off.height <= on.height
+
+
+def test_overlay_fits_a_480_px_c2_frame(c2):
+    """The whole line (time, Gamma, 3-digit counts, replica label) fits; nothing is cut at the right."""
+    from taichi_seg.render.renderer import MIN_FONT_PX, overlay_pieces, overlay_width
+
+    r = Renderer(c2, width=480, backend="numpy", capacity=100, label_hint="replica 3")
+    img = r.render(_snapshot(POS, SPECIES, time=599.96), label="replica 3")
+    band = img[:r.style.band_px].mean(axis=2)
+    ink_cols = np.flatnonzero((band < 128).any(axis=0))
+    margin = int(r.layout.x0)
+    assert ink_cols.min() >= margin - 1 and ink_cols.max() < 480 - margin   # inside the frame's margins
+    pieces = overlay_pieces(r.style, c2, 599.96, 100, 100, "replica 3")
+    assert overlay_width(pieces, r.style.font_px) <= 480 - 2 * margin
+    assert r.style.font_px >= 11 > MIN_FONT_PX      # and still legible
+    # the label's text is there: ink reaches into the last fifth of the line
+    assert ink_cols.max() > 0.8 * (480 - 2 * margin)
+    # a label longer than the hint shrinks that frame's text (or, past 9 px, ends in "...")
+    for label in ("replica 3 of 16, seed 12", "replica 3, a label far longer than any the hint allowed for"):
+        img = r.render(_snapshot(POS, SPECIES, time=599.96), label=label)
+        ink_cols = np.flatnonzero((img[:r.style.band_px].mean(axis=2) < 128).any(axis=0))
+        assert ink_cols.max() < 480 - margin and ink_cols.max() > 0.8 * (480 - 2 * margin)
+
+
+def test_default_font_grows_with_the_width(c2):
+    small, big = (Renderer(c2, width=w, backend="numpy", capacity=100) for w in (480, 1280))
+    assert big.style.font_px >= 18 and small.style.font_px <= 14 and big.style.band_px > small.style.band_px
+
+
+def test_wcag_contrast_of_known_colours():
+    from taichi_seg.render.style import contrast_ratio, relative_luminance
+
+    assert relative_luminance((1, 1, 1)) == pytest.approx(1.0) and relative_luminance((0, 0, 0)) == 0.0
+    assert relative_luminance((0.5, 0.5, 0.5)) == pytest.approx(0.2140, abs=1e-4)   # sRGB mid grey
+    assert contrast_ratio((1, 1, 1), (0, 0, 0)) == pytest.approx(21.0)
+    assert contrast_ratio((0, 0, 0), (1, 1, 1)) == contrast_ratio((1, 1, 1), (0, 0, 0))
+    assert contrast_ratio((0.2, 0.4, 0.6), (0.2, 0.4, 0.6)) == pytest.approx(1.0)
+    # the palette this replaced: light spheres 0.82 grey on a 0.93 plate, 1.5:1 at the centre
+    assert contrast_ratio((0.82, 0.83, 0.85), (0.93, 0.92, 0.88)) < 1.5
+
+
+@pytest.mark.parametrize("name", ["paper", "colorblind", "contrast"])
+@pytest.mark.parametrize("shading", [True, False])
+def test_species_stand_out_from_the_plate_and_the_hill(name, shading):
+    from taichi_seg.render.scene import palette_contrast
+    from taichi_seg.render.style import MIN_CONTRAST, RenderStyle
+
+    got = palette_contrast(RenderStyle(palette=palette(name), shading=shading))
+    for key in ("light_plate", "light_hill", "dark_plate", "dark_hill"):
+        assert got[key] >= MIN_CONTRAST, (name, key, got[key])
+
+
+def test_rendered_spheres_keep_the_contrast_on_the_hill(c2):
+    """Measured on the image: a light and a dark sphere on the hill's brightest and darkest plate."""
+    from taichi_seg.render.style import MIN_CONTRAST, contrast_ratio
+
+    for name in ("paper", "colorblind"):
+        r = Renderer(c2, width=WIDTH, overlay=False, backend="numpy", palette=name)
+        lay, d = r.layout, c2.spheres.diameter
+        y = 0.5 * c2.box.width
+        xs = (c2.crest_x - 1.5 * d, c2.crest_x + 1.5 * d, 2 * d, c2.box.length - 2 * d)
+        pos = [[x, y + dy] for x in xs for dy in (-1.2 * d, 1.2 * d)]
+        img = r.render({"position": pos, "species": [0, 1] * len(xs)})
+        for (x, yy), s in zip(pos, [0, 1] * len(xs)):
+            sphere = _rgb(img, lay, x, yy) / 255.0
+            plate = _rgb(img, lay, x, yy + (0.8 * d if yy > y else -0.8 * d)) / 255.0   # just outside it
+            assert contrast_ratio(sphere, plate) >= MIN_CONTRAST, (name, s, x)
 
 
 def test_colour_modes_speed_and_rolling(c1):
@@ -247,9 +321,14 @@ def test_render_run_gif_and_frames(tmp_path):
 
 def test_sample_movie_fits_its_size_limit(tmp_path):
     run = make_run(tmp_path / "run", n_snapshots=12, n_replicas=1)
-    out = sample_movie(run, tmp_path / "samples" / "c2.gif", max_frames=4, width=320, max_bytes=40_000)
+    out = sample_movie(run, tmp_path / "samples" / "c2.gif", max_frames=4, width=320, min_width=320,
+                       max_bytes=40_000)
     frames = _read_movie(out)
-    assert len(frames) == 4 and out.stat().st_size <= 40_000 and frames[0].shape[1] <= 320
+    assert len(frames) <= 4 and out.stat().st_size <= 40_000 and frames[0].shape[1] == 320
+    # the default keeps README samples at least 480 px wide: it drops frames, not width
+    out = sample_movie(run, tmp_path / "samples" / "c2b.gif", max_frames=12, max_bytes=42_000)
+    frames = _read_movie(out)
+    assert frames[0].shape[1] == 480 and out.stat().st_size <= 42_000 and 1 <= len(frames) < 12
 
 
 def test_render_run_refuses_bad_input(tmp_path):

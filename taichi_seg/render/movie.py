@@ -252,9 +252,9 @@ def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int
         raise TaichiSegError(f"{run_dir}: no snapshots in the requested time range")
     fps = fps or real_time_fps(times[order])
     out = Path(out) if out else default_output(run_dir, fmt, replica)
-    renderer = Renderer(params, capacity=arrays["position"].shape[2], backend=backend, arch=arch,
-                        replica_params=replica_params, **style)
     label = f"replica {replica}" if n_replicas > 1 else None
+    renderer = Renderer(params, capacity=arrays["position"].shape[2], backend=backend, arch=arch,
+                        replica_params=replica_params, label_hint=label, **style)
     with MovieWriter(out, fps, fmt) as writer:
         for i, s in enumerate(order):
             writer.append(renderer.render(snapshot_frame(arrays, s), replica, label=label))
@@ -265,24 +265,33 @@ def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int
     return out
 
 
-def sample_movie(run_dir, out, fmt: str = "gif", width: int = 480, max_frames: int = 150, fps: float | None = None,
+def sample_movie(run_dir, out, fmt: str = "gif", width: int = 640, max_frames: int = 150, fps: float | None = None,
                  start: float | None = None, end: float | None = None, max_bytes: int = 2_000_000,
-                 **style) -> Path:
-    """A short movie of a run small enough to commit (the README samples under ``recordings/``).
+                 min_width: int = 480, **style) -> Path:
+    """A short movie of a run small enough to commit (the README samples).
 
-    Uses every k-th snapshot so that at most ``max_frames`` remain, and shrinks the width by 3/4
-    until the file is under ``max_bytes`` (down to 200 px). Returns the path written.
+    Uses every k-th snapshot so that at most ``max_frames`` remain. While the file is over
+    ``max_bytes`` it first narrows the image by 0.85 down to ``min_width`` (the overlay stays
+    readable: the renderer fits its text to the width), then keeps fewer frames (x 0.7, down to
+    8; the frame rate drops with them so the clip spans the same simulated time). Returns the
+    path written (over ``max_bytes`` only if even that did not suffice).
     """
     _, _, arrays = load_run(run_dir)
     times = np.asarray(arrays["time"], dtype=np.float64)
     n = int(np.count_nonzero((times >= (start if start is not None else -np.inf))
                              & (times <= (end if end is not None else np.inf))))
-    stride = max(1, int(np.ceil(n / max_frames)))
-    if fps is None:
-        fps = min(real_time_fps(times[::stride]), 20.0)
+    width = max(int(width), int(min_width))
+    frames = max(1, min(int(max_frames), n))
     while True:
-        path = render_run(run_dir, fps=fps, fmt=fmt, out=out, stride=stride, start=start, end=end,
+        stride = max(1, int(np.ceil(n / frames)))
+        rate = fps if fps is not None else min(real_time_fps(times[::stride]), 20.0)
+        path = render_run(run_dir, fps=rate, fmt=fmt, out=out, stride=stride, start=start, end=end,
                           width=width, **style)
-        if path.stat().st_size <= max_bytes or width <= 200:
+        if path.stat().st_size <= max_bytes:
             return path
-        width = max(200, int(width * 0.75))
+        if width > min_width:
+            width = max(int(min_width), int(width * 0.85))
+        elif frames > 8 and stride < n:
+            frames = max(8, int(frames * 0.7))
+        else:
+            return path

@@ -43,10 +43,14 @@ class Renderer:
         backend: "taichi" (default), "ggui" or "numpy".
         arch: Taichi arch used if Taichi is not yet initialised ("cpu", "cuda", "auto").
         replica_params: optional list of per-replica Params (Gamma and hill of each replica).
+        label_hint: the longest ``label`` that :meth:`render` will be given (e.g. "replica 3"),
+            so that the overlay's font is chosen once to fit the whole line (see
+            :func:`fit_overlay_font`).
     """
 
     def __init__(self, params, style: RenderStyle | None = None, *, capacity: int = 2048,
-                 backend: str = "taichi", arch: str | None = None, replica_params=None, **style_changes):
+                 backend: str = "taichi", arch: str | None = None, replica_params=None,
+                 label_hint: str | None = None, **style_changes):
         if backend not in BACKENDS:
             raise TaichiSegError(f"unknown render backend '{backend}' (choose from {', '.join(BACKENDS)})")
         style = style or RenderStyle()
@@ -54,6 +58,8 @@ class Renderer:
             style = style.with_(**style_changes)
         self.params = params
         self.replica_params = list(replica_params) if replica_params else None
+        if style.overlay:
+            style = style.with_(font_px=fit_overlay_font(style, params, capacity, label_hint))
         self.style = style
         self.layout = Layout.for_box(params.box.length, params.box.width, params.spheres.radius, style)
         self.requested_backend = backend
@@ -161,25 +167,77 @@ class Renderer:
 
     def _overlay(self, img: np.ndarray, frame: Frame, p, label: str | None) -> None:
         s = self.style
-        size, ink = s.font_px, s.palette.text
-        base = int(round(s.band_px * 0.5 + 0.36 * size))
-        gap = int(size * 1.6)
-        col = self.layout.x0
-        if frame.time is not None:
-            draw_text(img, f"t = {frame.time:.2f} s", int(col), base, ink, size)
-        col += int(8.2 * size)
-        col = draw_text(img, f"\u0393 = {p.drive.gamma:.3f}", int(col), base, ink, size) + gap
         n_smooth, n_rough = frame.count_left_of(p.crest_x)
-        where = "left of crest" if p.hill.height > 0 else "left half"
-        col = draw_text(img, f"{where}: light {n_smooth}, dark {n_rough}", int(col), base, ink, size) + gap
-        mode = {"species": "", "speed": f"colour: speed 0-{s.speed_max:g} m/s",
-                "rolling": "colour: rolling / sliding"}[s.colour_mode]
-        right = "   ".join(t for t in (label, mode) if t)
-        if right:
-            draw_text(img, right, int(col), base, ink, size)
+        pieces = overlay_pieces(s, p, frame.time, n_smooth, n_rough, label)
+        size = s.font_size
+        room = self.layout.width - 2 * int(self.layout.x0)
+        # a label longer than the hint: shrink this frame's text rather than cut it off
+        while size > MIN_FONT_PX and overlay_width(pieces, size) > room:
+            size -= 1
+        while pieces[-1] and overlay_width(pieces, size) > room:   # still too long: trim the label
+            pieces[-1] = pieces[-1][:-2] + "\u2026" if len(pieces[-1]) > 1 else ""
+        ink = s.palette.text
+        base = int(round(s.band_px * 0.5 + 0.36 * size))
+        col = int(self.layout.x0)
+        for text, advance in _overlay_layout(pieces, size):
+            if text:
+                draw_text(img, text, col, base, ink, size)
+            col += advance
 
     def save_png(self, data, path, replica: int = 0, **kwargs) -> None:
         """Render and write a PNG (atomically: temporary name, then rename)."""
         from .movie import write_png
 
         write_png(path, self.render(data, replica, **kwargs))
+
+
+# ---- overlay text ---------------------------------------------------------------------------------
+#: Smallest overlay font [px] the fitting goes down to (still legible in DejaVu Sans).
+MIN_FONT_PX = 9
+
+
+def overlay_pieces(style: RenderStyle, p, time, n_smooth, n_rough, label=None) -> list:
+    """The overlay's texts, left to right: time, Gamma, counts, then label and colour mode."""
+    where = "left of crest" if p.hill.height > 0 else "left half"
+    mode = {"species": "", "speed": f"colour: speed 0-{style.speed_max:g} m/s",
+            "rolling": "colour: rolling / sliding"}[style.colour_mode]
+    right = "   ".join(t for t in (label, mode) if t)
+    return [None if time is None else f"t = {time:.2f} s", f"\u0393 = {p.drive.gamma:.3f}",
+            f"{where}: light {n_smooth}, dark {n_rough}", right]
+
+
+def _overlay_layout(pieces, size: int):
+    """(text, advance [px]) per piece: the time gets a fixed column, the others a gap after them."""
+    from .text import text_mask
+
+    gap = int(size * 1.6)
+    time_col = max(int(8.2 * size), text_mask(pieces[0] or "t = 0.00 s", size)[0].shape[1] + gap)
+    out = [(pieces[0], time_col)]
+    for text in pieces[1:]:
+        out.append((text, (text_mask(text, size)[0].shape[1] + gap) if text else 0))
+    return out
+
+
+def overlay_width(pieces, size: int) -> int:
+    """[px] the overlay line needs at font size ``size`` (the last gap not counted)."""
+    from .text import text_mask
+
+    lay = _overlay_layout(pieces, size)
+    last = max(i for i, (t, _) in enumerate(lay) if t or i == 0)
+    width = sum(a for _, a in lay[:last])
+    text = lay[last][0]
+    return width + (text_mask(text, size)[0].shape[1] if text else lay[0][1])
+
+
+def fit_overlay_font(style: RenderStyle, params, capacity: int = 2048, label_hint: str | None = None) -> int:
+    """The largest font size <= ``style.font_size`` (at least :data:`MIN_FONT_PX`) at which the
+    widest overlay line of this renderer fits the image: a time of 9999.99 s, counts as wide as
+    ``capacity`` and the label ``label_hint``."""
+    big = int(capacity)
+    frame = Layout.for_box(params.box.length, params.box.width, params.spheres.radius, style)
+    room = style.width - 2 * int(frame.x0)
+    pieces = overlay_pieces(style, params, 9999.99, big, big, label_hint)
+    size = style.font_size
+    while size > MIN_FONT_PX and overlay_width(pieces, size) > room:
+        size -= 1
+    return size

@@ -23,7 +23,12 @@ from .style import RenderStyle
 LIGHT = np.array([-0.45, 0.55, 0.70]) / np.linalg.norm([-0.45, 0.55, 0.70])
 #: Half vector between the light and the viewer (0, 0, 1), for the specular term.
 HALF = (LIGHT + np.array([0.0, 0.0, 1.0])) / np.linalg.norm(LIGHT + np.array([0.0, 0.0, 1.0]))
-AMBIENT, DIFFUSE, SPECULAR, RIM = 0.42, 0.62, 0.55, 0.45
+AMBIENT, DIFFUSE, SPECULAR, RIM = 0.50, 0.60, 0.55, 0.45
+#: Hill tones: the plate's colour is multiplied by HILL_TONE_LEFT[0] .. [1] on the left slope
+#: (lit, brightening towards the crest) and HILL_TONE_RIGHT[0] .. [1] on the steep right one
+#: (in shade, deepest at the crest). Kept small so that both species keep their contrast.
+HILL_TONE_LEFT = (1.0, 1.03)
+HILL_TONE_RIGHT = (0.97, 0.99)
 SHININESS_LOG2 = 5  #: highlight exponent 2**5 = 32 (a power of two: the kernel squares, no pow)
 
 
@@ -199,6 +204,55 @@ def centre_colour(base, shading: bool = True) -> np.ndarray:
     return shade(np.asarray(base, dtype=np.float32), np.zeros(()), np.zeros(()), shading)
 
 
+def hill_tone(x, crest_x: float, length: float) -> np.ndarray:
+    """Brightness factor of the plate at x [m] on the C2 hill (1 on a flat plate)."""
+    x = np.asarray(x, float)
+    left = np.clip(x / crest_x, 0.0, 1.0)
+    right = np.clip((x - crest_x) / max(length - crest_x, 1e-12), 0.0, 1.0)
+    (l0, l1), (r0, r1) = HILL_TONE_LEFT, HILL_TONE_RIGHT
+    return np.where(x <= crest_x, l0 + (l1 - l0) * left, r0 + (r1 - r0) * right)
+
+
+def plate_tones(style: RenderStyle, hill: bool) -> list:
+    """The plate colours a frame shows: the flat plate, or its lightest and darkest hill tones."""
+    plate = np.asarray(style.palette.plate, float)
+    if not hill:
+        return [tuple(plate)]
+    lo = min(HILL_TONE_LEFT + HILL_TONE_RIGHT)
+    hi = max(HILL_TONE_LEFT + HILL_TONE_RIGHT)
+    return [tuple(np.clip(plate * t, 0.0, 1.0)) for t in (lo, 1.0, hi)]
+
+
+def palette_contrast(style: RenderStyle) -> dict:
+    """Least WCAG contrast of each species against the plate, flat and on the hill.
+
+    A species' colour is its shaded colour at the sphere's centre (:func:`centre_colour`, the
+    lit face; flat colour without shading), the plate's every tone of :func:`plate_tones`.
+    Returns ``{"light_plate", "dark_plate", "light_hill", "dark_hill"}`` (ratios, 1..21), and
+    ``"light_disc_mean"`` / ``"dark_disc_mean"``: the same against the flat plate for the
+    colour averaged over the disc in linear light (rim and highlight included), for information.
+    """
+    from .style import contrast_ratio
+
+    pal = style.palette
+    out = {}
+    for name, base in (("light", pal.smooth), ("dark", pal.rough)):
+        col = centre_colour(base, style.shading)
+        out[f"{name}_plate"] = min(contrast_ratio(col, p) for p in plate_tones(style, False))
+        out[f"{name}_hill"] = min(contrast_ratio(col, p) for p in plate_tones(style, True))
+        out[f"{name}_disc_mean"] = contrast_ratio(disc_mean_colour(base, style.shading), pal.plate)
+    return out
+
+
+def disc_mean_colour(base, shading: bool = True, n: int = 129) -> np.ndarray:
+    """The shaded colour of a sphere averaged over its disc in linear light, as sRGB (3,)."""
+    u = -1.0 + (np.arange(n) + 0.5) * 2.0 / n
+    dx, dy = np.meshgrid(u, u)
+    col = shade(np.asarray(base, np.float32), dx, dy, shading)[dx * dx + dy * dy < 1.0].astype(np.float64)
+    lin = np.where(col <= 0.04045, col / 12.92, ((col + 0.055) / 1.055) ** 2.4).mean(axis=0)
+    return np.where(lin <= 0.0031308, lin * 12.92, 1.055 * lin ** (1 / 2.4) - 0.055)
+
+
 def paint_background(layout: Layout, style: RenderStyle, length: float, box_width: float,
                      crest_x: float, hill_height: float) -> np.ndarray:
     """(H, W, 3) uint8: band, plate (with the hill shaded where ``hill_height > 0``) and outline."""
@@ -220,9 +274,7 @@ def paint_background(layout: Layout, style: RenderStyle, length: float, box_widt
         # and brightening towards the crest, the steep right side in shade, deepest at the crest.
         x = (cols - c0) / layout.scale
         xc = crest_x
-        left = np.clip(x / xc, 0.0, 1.0)
-        right = np.clip((x - xc) / max(length - xc, 1e-12), 0.0, 1.0)
-        tone = np.where(x <= xc, 1.0 + 0.07 * left, 0.86 + 0.10 * right)
+        tone = hill_tone(x, xc, length)
         plate = np.clip(plate * tone[:, None], 0.0, 1.0)
     img[:] = img * (1 - cov_y[:, None, None] * cov_x[None, :, None]) + \
         (cov_y[:, None, None] * cov_x[None, :, None]) * plate[None, :, :]
