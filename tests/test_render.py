@@ -382,3 +382,12 @@ def test_render_command(tmp_path, capsys):
     args = parser.parse_args(["render", str(tmp_path / "nothing")])
     with pytest.raises(TaichiSegError):
         args.func(args)
+
+
+def test_mp4_quality_trades_size(tmp_path):
+    run = make_run(tmp_path / "run", n_snapshots=12, n_replicas=1)
+    hi = render_run(run, fmt="mp4", width=WIDTH, out=tmp_path / "hi.mp4", backend="numpy")
+    lo = render_run(run, fmt="mp4", width=WIDTH, out=tmp_path / "lo.mp4", backend="numpy", quality=3.0)
+    assert lo.stat().st_size < hi.stat().st_size and len(_read_movie(lo)) == 12
+    with pytest.raises(TaichiSegError, match="quality"):
+        MovieWriter(tmp_path / "x.mp4", quality=0.0)

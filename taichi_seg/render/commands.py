@@ -21,6 +21,8 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--colour", dest="colour_mode", choices=COLOUR_MODES, default="species",
                    help="colour spheres by species, speed or rolling state")
     p.add_argument("--width", type=int, default=1024, help="image width in pixels (default 1024)")
+    p.add_argument("--quality", type=float, default=7.0,
+                   help="MP4 quality 1-10 (H.264 crf = 51 (1 - q/10); default 7 = crf 15, 4.5 = crf 28)")
     p.add_argument("--stride", type=int, default=1, help="use every n-th snapshot")
     p.add_argument("--start", type=float, default=None, help="first time to film [s]")
     p.add_argument("--end", type=float, default=None, help="last time to film [s]")
@@ -47,7 +49,7 @@ def _render(args: argparse.Namespace) -> int:
     out = render_run(args.run_dir, fps=args.fps, fmt=args.fmt, replica=args.replica, out=args.out,
                      stride=args.stride, start=args.start, end=args.end, backend=args.backend, arch=args.arch,
                      progress=sys.stderr.isatty(), palette=args.palette, colour_mode=args.colour_mode,
-                     width=args.width)
+                     width=args.width, quality=args.quality)
     print(out)
     return 0
 

@@ -61,10 +61,15 @@ class MovieWriter:
         path: target file (``.mp4``, ``.gif``) or folder (format "frames": ``000000.png``, ...).
         fps: frames per second of the movie.
         fmt: "mp4", "gif" or "frames" (default: from the suffix of ``path``; a folder otherwise).
+        quality: MP4 only, 1..10 (imageio's scale: H.264 crf = int(51 (1 - quality / 10)); 7 gives
+            crf 15, 4.5 crf 28, about a third of the size for these flat-shaded scenes).
     """
 
-    def __init__(self, path, fps: float = 25.0, fmt: str | None = None):
+    def __init__(self, path, fps: float = 25.0, fmt: str | None = None, quality: float = 7.0):
         self.path = Path(path)
+        if not 1.0 <= float(quality) <= 10.0:
+            raise TaichiSegError(f"movie quality must be 1..10 (got {quality})")
+        self.quality = float(quality)
         fmt = fmt or (self.path.suffix.lstrip(".").lower() or "frames")
         if fmt not in FORMATS:
             raise TaichiSegError(f"unknown movie format '{fmt}' (choose from {', '.join(FORMATS)})")
@@ -81,7 +86,7 @@ class MovieWriter:
     def _open(self):
         iio = _imageio()
         if self.fmt == "mp4":
-            return iio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264", quality=7,
+            return iio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264", quality=self.quality,
                                   pixelformat="yuv420p", macro_block_size=16, ffmpeg_log_level="error")
         # GIF through Pillow: per-frame duration in ms, stored in whole centiseconds (viewers
         # clamp less than 2 cs), looping forever
@@ -217,7 +222,8 @@ def real_time_fps(times: np.ndarray) -> float:
 
 def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int = 0, out=None,
                stride: int = 1, start: float | None = None, end: float | None = None,
-               backend: str = "taichi", arch: str | None = None, progress: bool = False, **style) -> Path:
+               backend: str = "taichi", arch: str | None = None, progress: bool = False, quality: float = 7.0,
+               **style) -> Path:
     """Film the snapshots of a run folder; returns the path of the movie (or frames folder).
 
     Args:
@@ -228,6 +234,7 @@ def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int
         out: output path (default :func:`default_output`).
         stride: use every ``stride``-th snapshot.
         start, end: only snapshots with start <= t <= end [s].
+        quality: MP4 quality 1..10 (:class:`MovieWriter`).
         style: RenderStyle options (``width=480``, ``palette="colorblind"``, ``colour_mode="speed"``).
     """
     from .renderer import Renderer
@@ -255,7 +262,7 @@ def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int
     label = f"replica {replica}" if n_replicas > 1 else None
     renderer = Renderer(params, capacity=arrays["position"].shape[2], backend=backend, arch=arch,
                         replica_params=replica_params, label_hint=label, **style)
-    with MovieWriter(out, fps, fmt) as writer:
+    with MovieWriter(out, fps, fmt, quality=quality) as writer:
         for i, s in enumerate(order):
             writer.append(renderer.render(snapshot_frame(arrays, s), replica, label=label))
             if progress and (i % 50 == 49 or i == order.size - 1):
