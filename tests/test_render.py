@@ -326,9 +326,11 @@ def test_sample_movie_fits_its_size_limit(tmp_path):
     frames = _read_movie(out)
     assert len(frames) <= 4 and out.stat().st_size <= 40_000 and frames[0].shape[1] == 320
     # the default keeps README samples at least 480 px wide: it drops frames, not width
-    out = sample_movie(run, tmp_path / "samples" / "c2b.gif", max_frames=12, max_bytes=42_000)
+    full = render_run(run, fmt="gif", width=480, out=tmp_path / "full.gif", backend="numpy").stat().st_size
+    budget = int(0.75 * full)                       # below what 480 px with every frame takes
+    out = sample_movie(run, tmp_path / "samples" / "c2b.gif", max_frames=12, max_bytes=budget)
     frames = _read_movie(out)
-    assert frames[0].shape[1] == 480 and out.stat().st_size <= 42_000 and 1 <= len(frames) < 12
+    assert frames[0].shape[1] == 480 and out.stat().st_size <= budget and 1 <= len(frames) < 12
 
 
 def test_render_run_refuses_bad_input(tmp_path):

@@ -54,6 +54,46 @@ def default_output(run_dir, fmt: str, replica: int = 0) -> Path:
     return run_dir / f"frames{tag}" if fmt == "frames" else run_dir / f"movie{tag}.{fmt}"
 
 
+#: Colours of a GIF's one palette (taken from its first frame).
+GIF_COLOURS = 48
+
+
+class _GifWriter:
+    """GIF frames on one palette (median cut of the first frame), mapped without dithering.
+
+    The scenes are flat plate + shaded discs + text: a few dozen colours. Per-frame adaptive
+    palettes with dithering (Pillow's default) speckle the plate and make every frame differ
+    everywhere, which LZW compresses badly; one shared, undithered palette keeps the colours
+    steady from frame to frame and the files smaller (C1, 2000 spheres, 38 frames at 640 px:
+    5.6 MB with Pillow's default, 3.6 MB with 64 shared colours).
+    """
+
+    def __init__(self, path: Path, duration_ms: int):
+        self.path, self.duration_ms = path, int(duration_ms)
+        self.frames: list = []
+        self.palette = None
+
+    def append_data(self, image: np.ndarray) -> None:
+        from PIL import Image
+
+        rgb = np.ascontiguousarray(image[..., :3])
+        img = Image.fromarray(rgb, "RGB")
+        if self.palette is None:
+            # median cut over the frame's distinct colours weighted by sqrt(pixel count), so that
+            # thin features (the crest line, text, highlights) keep a palette entry next to the plate
+            colours, counts = np.unique(rgb.reshape(-1, 3), axis=0, return_counts=True)
+            sample = np.repeat(colours, np.ceil(np.sqrt(counts)).astype(np.int64), axis=0)
+            self.palette = Image.fromarray(sample[None], "RGB").quantize(
+                colors=GIF_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        self.frames.append(img.quantize(palette=self.palette, dither=Image.Dither.NONE))
+
+    def close(self) -> None:
+        if self.frames:
+            self.frames[0].save(self.path, format="GIF", save_all=True, append_images=self.frames[1:],
+                                duration=self.duration_ms, loop=0)
+        self.frames = []
+
+
 class MovieWriter:
     """Append (H, W, 3) uint8 images; the output appears under its final name only on close.
 
@@ -91,7 +131,7 @@ class MovieWriter:
         # GIF through Pillow: per-frame duration in ms, stored in whole centiseconds (viewers
         # clamp less than 2 cs), looping forever
         duration_ms = 10 * max(2, int(round(100.0 / self.fps)))
-        return iio.get_writer(self._tmp, mode="I", duration=duration_ms, loop=0)
+        return _GifWriter(self._tmp, duration_ms)
 
     def append(self, image: np.ndarray) -> None:
         """Add one frame (all frames must share one size)."""
