@@ -54,6 +54,46 @@ def default_output(run_dir, fmt: str, replica: int = 0) -> Path:
     return run_dir / f"frames{tag}" if fmt == "frames" else run_dir / f"movie{tag}.{fmt}"
 
 
+#: Colours of a GIF's one palette (taken from its first frame).
+GIF_COLOURS = 48
+
+
+class _GifWriter:
+    """GIF frames on one palette (median cut of the first frame), mapped without dithering.
+
+    The scenes are flat plate + shaded discs + text: a few dozen colours. Per-frame adaptive
+    palettes with dithering (Pillow's default) speckle the plate and make every frame differ
+    everywhere, which LZW compresses badly; one shared, undithered palette keeps the colours
+    steady from frame to frame and the files smaller (C1, 2000 spheres, 38 frames at 640 px:
+    5.6 MB with Pillow's default, 3.6 MB with 64 shared colours).
+    """
+
+    def __init__(self, path: Path, duration_ms: int):
+        self.path, self.duration_ms = path, int(duration_ms)
+        self.frames: list = []
+        self.palette = None
+
+    def append_data(self, image: np.ndarray) -> None:
+        from PIL import Image
+
+        rgb = np.ascontiguousarray(image[..., :3])
+        img = Image.fromarray(rgb, "RGB")
+        if self.palette is None:
+            # median cut over the frame's distinct colours weighted by sqrt(pixel count), so that
+            # thin features (the crest line, text, highlights) keep a palette entry next to the plate
+            colours, counts = np.unique(rgb.reshape(-1, 3), axis=0, return_counts=True)
+            sample = np.repeat(colours, np.ceil(np.sqrt(counts)).astype(np.int64), axis=0)
+            self.palette = Image.fromarray(sample[None], "RGB").quantize(
+                colors=GIF_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        self.frames.append(img.quantize(palette=self.palette, dither=Image.Dither.NONE))
+
+    def close(self) -> None:
+        if self.frames:
+            self.frames[0].save(self.path, format="GIF", save_all=True, append_images=self.frames[1:],
+                                duration=self.duration_ms, loop=0)
+        self.frames = []
+
+
 class MovieWriter:
     """Append (H, W, 3) uint8 images; the output appears under its final name only on close.
 
@@ -61,10 +101,15 @@ class MovieWriter:
         path: target file (``.mp4``, ``.gif``) or folder (format "frames": ``000000.png``, ...).
         fps: frames per second of the movie.
         fmt: "mp4", "gif" or "frames" (default: from the suffix of ``path``; a folder otherwise).
+        quality: MP4 only, 1..10 (imageio's scale: H.264 crf = int(51 (1 - quality / 10)); 7 gives
+            crf 15, 4.5 crf 28, about a third of the size for these flat-shaded scenes).
     """
 
-    def __init__(self, path, fps: float = 25.0, fmt: str | None = None):
+    def __init__(self, path, fps: float = 25.0, fmt: str | None = None, quality: float = 7.0):
         self.path = Path(path)
+        if not 1.0 <= float(quality) <= 10.0:
+            raise TaichiSegError(f"movie quality must be 1..10 (got {quality})")
+        self.quality = float(quality)
         fmt = fmt or (self.path.suffix.lstrip(".").lower() or "frames")
         if fmt not in FORMATS:
             raise TaichiSegError(f"unknown movie format '{fmt}' (choose from {', '.join(FORMATS)})")
@@ -81,12 +126,12 @@ class MovieWriter:
     def _open(self):
         iio = _imageio()
         if self.fmt == "mp4":
-            return iio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264", quality=7,
+            return iio.get_writer(self._tmp, format="FFMPEG", fps=self.fps, codec="libx264", quality=self.quality,
                                   pixelformat="yuv420p", macro_block_size=16, ffmpeg_log_level="error")
         # GIF through Pillow: per-frame duration in ms, stored in whole centiseconds (viewers
         # clamp less than 2 cs), looping forever
         duration_ms = 10 * max(2, int(round(100.0 / self.fps)))
-        return iio.get_writer(self._tmp, mode="I", duration=duration_ms, loop=0)
+        return _GifWriter(self._tmp, duration_ms)
 
     def append(self, image: np.ndarray) -> None:
         """Add one frame (all frames must share one size)."""
@@ -217,7 +262,8 @@ def real_time_fps(times: np.ndarray) -> float:
 
 def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int = 0, out=None,
                stride: int = 1, start: float | None = None, end: float | None = None,
-               backend: str = "taichi", arch: str | None = None, progress: bool = False, **style) -> Path:
+               backend: str = "taichi", arch: str | None = None, progress: bool = False, quality: float = 7.0,
+               **style) -> Path:
     """Film the snapshots of a run folder; returns the path of the movie (or frames folder).
 
     Args:
@@ -228,6 +274,7 @@ def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int
         out: output path (default :func:`default_output`).
         stride: use every ``stride``-th snapshot.
         start, end: only snapshots with start <= t <= end [s].
+        quality: MP4 quality 1..10 (:class:`MovieWriter`).
         style: RenderStyle options (``width=480``, ``palette="colorblind"``, ``colour_mode="speed"``).
     """
     from .renderer import Renderer
@@ -252,10 +299,10 @@ def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int
         raise TaichiSegError(f"{run_dir}: no snapshots in the requested time range")
     fps = fps or real_time_fps(times[order])
     out = Path(out) if out else default_output(run_dir, fmt, replica)
-    renderer = Renderer(params, capacity=arrays["position"].shape[2], backend=backend, arch=arch,
-                        replica_params=replica_params, **style)
     label = f"replica {replica}" if n_replicas > 1 else None
-    with MovieWriter(out, fps, fmt) as writer:
+    renderer = Renderer(params, capacity=arrays["position"].shape[2], backend=backend, arch=arch,
+                        replica_params=replica_params, label_hint=label, **style)
+    with MovieWriter(out, fps, fmt, quality=quality) as writer:
         for i, s in enumerate(order):
             writer.append(renderer.render(snapshot_frame(arrays, s), replica, label=label))
             if progress and (i % 50 == 49 or i == order.size - 1):
@@ -265,24 +312,33 @@ def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int
     return out
 
 
-def sample_movie(run_dir, out, fmt: str = "gif", width: int = 480, max_frames: int = 150, fps: float | None = None,
+def sample_movie(run_dir, out, fmt: str = "gif", width: int = 640, max_frames: int = 150, fps: float | None = None,
                  start: float | None = None, end: float | None = None, max_bytes: int = 2_000_000,
-                 **style) -> Path:
-    """A short movie of a run small enough to commit (the README samples under ``recordings/``).
+                 min_width: int = 480, **style) -> Path:
+    """A short movie of a run small enough to commit (the README samples).
 
-    Uses every k-th snapshot so that at most ``max_frames`` remain, and shrinks the width by 3/4
-    until the file is under ``max_bytes`` (down to 200 px). Returns the path written.
+    Uses every k-th snapshot so that at most ``max_frames`` remain. While the file is over
+    ``max_bytes`` it first narrows the image by 0.85 down to ``min_width`` (the overlay stays
+    readable: the renderer fits its text to the width), then keeps fewer frames (x 0.7, down to
+    8; the frame rate drops with them so the clip spans the same simulated time). Returns the
+    path written (over ``max_bytes`` only if even that did not suffice).
     """
     _, _, arrays = load_run(run_dir)
     times = np.asarray(arrays["time"], dtype=np.float64)
     n = int(np.count_nonzero((times >= (start if start is not None else -np.inf))
                              & (times <= (end if end is not None else np.inf))))
-    stride = max(1, int(np.ceil(n / max_frames)))
-    if fps is None:
-        fps = min(real_time_fps(times[::stride]), 20.0)
+    width = max(int(width), int(min_width))
+    frames = max(1, min(int(max_frames), n))
     while True:
-        path = render_run(run_dir, fps=fps, fmt=fmt, out=out, stride=stride, start=start, end=end,
+        stride = max(1, int(np.ceil(n / frames)))
+        rate = fps if fps is not None else min(real_time_fps(times[::stride]), 20.0)
+        path = render_run(run_dir, fps=rate, fmt=fmt, out=out, stride=stride, start=start, end=end,
                           width=width, **style)
-        if path.stat().st_size <= max_bytes or width <= 200:
+        if path.stat().st_size <= max_bytes:
             return path
-        width = max(200, int(width * 0.75))
+        if width > min_width:
+            width = max(int(min_width), int(width * 0.85))
+        elif frames > 8 and stride < n:
+            frames = max(8, int(frames * 0.7))
+        else:
+            return path
