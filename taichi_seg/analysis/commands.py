@@ -65,9 +65,11 @@ def cmd_reproduce(args) -> int:
         raise TaichiSegError(f"--workers must be >= 1 (got {args.workers})")
     out = Path(args.out) if args.out else Path("recordings") / (
         "reproduce-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
+    log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    log(f"reproduce: runs and report in {out} (rerun with --out {out} to reuse and resume them)")
     report = reproduce(out, size=size, arch=args.arch, calibration=calibration, workers=args.workers,
-                       progress=not args.quiet and args.workers == 1,
-                       log=lambda m: print(m, file=sys.stderr, flush=True))
+                       progress=not args.quiet and args.workers == 1, profile=getattr(args, "profile", None),
+                       log=log)
     print(report)
     return 0
 
@@ -86,10 +88,16 @@ def add_subcommands(subparsers) -> None:
 
     p = subparsers.add_parser("reproduce", help="rerun the paper's study and write report.md",
                               description="Run c1, c2, c2-light and the two ablations, analyse them and write "
-                                          "report.md comparing our numbers with the paper's.")
+                                          "report.md comparing our numbers with the paper's. It first prints "
+                                          "an estimate of the wall time measured on this machine, then one line "
+                                          "per finished run with an ETA (on stderr, also with --quiet). Rerun "
+                                          "with the same --out to reuse finished runs and resume interrupted "
+                                          "ones; an interrupted reproduce (Ctrl-C, SIGTERM) still writes a "
+                                          "partial report.md naming the missing rows.")
     size = p.add_mutually_exclusive_group()
     size.add_argument("--quick", action="store_true",
-                      help="reduced times and counts, ~15 min on 2 CPU cores (default)")
+                      help="reduced times and counts (default); tens of minutes on 2 CPU cores, the estimate for "
+                           "this machine is printed before it starts")
     size.add_argument("--full", action="store_true", help="the paper's protocol (hours on a CPU)")
     size.add_argument("--tiny", action="store_true", help="smoke test in seconds; the numbers mean nothing")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "auto"), help="Taichi backend (default cpu)")
@@ -101,7 +109,8 @@ def add_subcommands(subparsers) -> None:
                    help="skip the calibrated column (default: use the shipped calibration result)")
     p.add_argument("--workers", type=int, default=2,
                    help="runs at once, each in its own process (default 2: one per core here)")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bars (the estimate and one line per finished run still go to stderr)")
     p.set_defaults(func=cmd_reproduce)
 
 

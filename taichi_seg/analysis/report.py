@@ -26,10 +26,15 @@ from __future__ import annotations
 
 import json
 import math
+import signal
+import threading
+import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable, Mapping
+
+import numpy as np
 
 from ..errors import TaichiSegError
 from .escape import PAPER, escape_curve
@@ -281,8 +286,15 @@ def _protocol_lines(label: str, runs: Mapping[str, Path], analyses: Mapping[str,
     return lines
 
 
+#: The run each quantity of the table comes from.
+ROW_RUN = {"c1_early": "c1", "c1_late": "c1", "c2_b": "c2", "c2_c": "c2", "c2_decays": "c2", "c2_light_left": "c2",
+           "c2_dark_left": "c2", "c2_separation": "c2", "light_b": "c2-light", "light_c": "c2-light",
+           "light_curvature": "c2-light", "abl_sliding": "c2-no-sliding", "abl_rolling": "c2-no-rolling-friction"}
+
+
 def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mapping[str, str | Path] | None = None,
-                 calibration: Mapping | None = None, notes=(), failures: Mapping[str, str] | None = None) -> Path:
+                 calibration: Mapping | None = None, notes=(), failures: Mapping[str, str] | None = None,
+                 missing: Mapping[str, str] | None = None) -> Path:
     """Write ``out_dir/report.md`` from existing run folders; returns its path.
 
     Args:
@@ -291,13 +303,17 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
         calibration: ``{"name", "how", "overrides"}`` describing the calibrated set.
         notes: lines printed under the title (e.g. what ``--quick`` shortened).
         failures: key -> reason for runs that could not be made (listed, not silently dropped).
+        missing: ``"paper/<key>"`` or ``"calibrated/<key>"`` -> why that run is not there yet (an
+            interrupted reproduction): the report is marked partial, names the runs and the rows
+            they feed, and those cells say "missing".
     """
+    missing = dict(missing or {})
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     sets = [("paper parameters", dict(runs))]
-    if calibrated_runs:
+    if calibrated_runs or any(k.startswith("calibrated/") for k in missing):
         name = (calibration or {}).get("name", "calibrated")
-        sets.append((f"calibrated: {name}", dict(calibrated_runs)))
+        sets.append((f"calibrated: {name}", dict(calibrated_runs or {})))
     analyses, errors = [], []
     for label, rs in sets:
         an = {}
@@ -313,6 +329,16 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
              f"Generated {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')} by `taichi-seg reproduce`."
              " Times in seconds (the paper's time unit is not stated; seconds is the most plausible"
              " reading, MODEL.md section 10).", ""]
+    if missing:
+        lines += ["## Partial report: the reproduction was interrupted", "",
+                  f"{len(missing)} run(s) did not finish; the rows they feed say \"missing\". Run the same "
+                  "command again with the same `--out`: finished runs are reused, interrupted ones resume from "
+                  "their checkpoints.", ""]
+        for jid, why in missing.items():
+            key = jid.split("/", 1)[-1]
+            rows = [text for qid, text, _ in QUANTITIES if ROW_RUN.get(qid) == key]
+            lines.append(f"- `{jid}` ({why}); missing rows: " + ("; ".join(rows) or "none"))
+        lines.append("")
     lines += [f"- {n}" for n in notes]
     if notes:
         lines.append("")
@@ -323,8 +349,10 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
     differ = []
     for qid, text, paper in QUANTITIES:
         cells = []
-        for (lab, _), vals in zip(sets, values):
-            v, verdict = vals.get(qid, ("not measured", "n/a"))
+        for i, ((lab, _), vals) in enumerate(zip(sets, values)):
+            jid = f"{'paper' if i == 0 else 'calibrated'}/{ROW_RUN.get(qid)}"
+            v, verdict = vals.get(qid, (f"missing (run {jid} unfinished)" if jid in missing else "not measured",
+                                        "n/a"))
             cells += [v, f"**{verdict}**" if verdict == "differ" else verdict]
             if verdict == "differ":
                 differ.append(f"{text} ({lab}): paper {paper}, ours {v}.")
@@ -345,7 +373,7 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
     for key, reason in (failures or {}).items():
         lines.append(f"- run {key} could not be made: {reason}")
     lines.append("")
-    if calibrated_runs:
+    if calibrated_runs or len(sets) > 1:
         cal = calibration or {}
         lines += ["## Calibrated parameter set", "", f"Name: {cal.get('name', 'calibrated')}.",
                   f"How it was found: {cal.get('how', 'not stated')}.", "",
@@ -438,10 +466,230 @@ def _describe(spec: RunSpec) -> str:
         (f" ({kw})" if kw else " (scenario defaults)") + (f", overrides {ov}" if ov else "")
 
 
+# ---- how long a reproduction takes ----------------------------------------------------------------
+#: Keywords of a RunSpec that :func:`taichi_seg.scenarios.resolve` takes (the rest go to the runner).
+_RESOLVE_KEYS = ("seconds", "replicas", "seed", "n_smooth", "n_rough", "groups", "overrides",
+                 "snapshot_times", "snapshot_every", "sample_every", "equilibration")
+#: Wall seconds per run outside stepping that the estimate adds (analysis, figures, I/O).
+ANALYSIS_SECONDS = 5.0
+
+
+@dataclass(frozen=True)
+class Work:
+    """The engine work of one run: replicas x slots x steps (equilibration plus driven time)."""
+
+    kind: str       #: base config of the run ("c1": dense flat plate, "c2": small hill replicas)
+    replicas: int
+    n_slots: int
+    steps: int
+    dt: float       #: time step [s]
+
+    @property
+    def sphere_steps(self) -> float:
+        return float(self.replicas) * self.n_slots * self.steps
+
+
+def _plan_of(spec: RunSpec, kwargs: Mapping):
+    from ..scenarios import resolve
+
+    return resolve(spec.scenario, variant=spec.variant, **{k: v for k, v in kwargs.items() if k in _RESOLVE_KEYS})
+
+
+def planned_work(spec: RunSpec, kwargs: Mapping) -> Work:
+    """Replicas, slots and steps of one run of the study (resolved as the runner would; no Taichi)."""
+    plan = _plan_of(spec, kwargs)
+    params = plan.params()
+    steps = int(math.ceil((plan.equilibration + plan.seconds) / params.dt))
+    return Work(Path(str(plan.config)).stem, plan.n_replicas, plan.n_slots, steps, float(params.dt))
+
+
+@dataclass(frozen=True)
+class Speed:
+    """This machine's measured speed: sphere-steps per wall second for each kind of run."""
+
+    rates: Mapping[str, float]   #: kind -> sphere-steps per wall second
+    setup: float = 0.0           #: wall seconds per run besides stepping (kernel compilation, analysis)
+    calibration_seconds: float = 0.0  #: how long the measurement took
+
+    def seconds(self, work: Work) -> float:
+        """Estimated wall seconds of ``work``."""
+        rate = self.rates.get(work.kind) or min(self.rates.values())
+        return self.setup + work.sphere_steps / rate
+
+    def describe(self) -> str:
+        rates = ", ".join(f"{k} {v:.3g}" for k, v in sorted(self.rates.items()))
+        return f"{rates} sphere-steps/s, {self.setup:.0f} s set-up per run"
+
+
+def measure_speed(items, arch: str = "cpu", seconds: float = 3.0, threads=None) -> Speed:
+    """Time this machine on the largest system of each kind in ``items`` ((RunSpec, kwargs) pairs).
+
+    Builds the run's start state (lattice, random velocities) with its driven parameters, steps a
+    few times to compile, then steps for about ``seconds`` / (number of kinds) wall seconds.
+    The driven pack is a little costlier than the start lattice; the ETA printed while the study
+    goes corrects the estimate with the runs' real times.
+    """
+    from ..scenarios.builders import initial_state
+    from ..scenarios.protocol import new_simulation
+
+    t_start = time.perf_counter()
+    largest: dict[str, tuple] = {}
+    for spec, kwargs in items:
+        work = planned_work(spec, kwargs)
+        if work.kind not in largest or work.sphere_steps > largest[work.kind][0].sphere_steps:
+            largest[work.kind] = (work, spec, kwargs)
+    rates, setups = {}, []
+    per_kind = max(0.2, seconds / max(1, len(largest)))
+    for kind, (work, spec, kwargs) in largest.items():
+        plan = _plan_of(spec, kwargs)
+        params = plan.params()
+        t0 = time.perf_counter()
+        start = initial_state(plan, params)
+        R, N = start.species.shape
+        sim = new_simulation(params, start.species, arch=arch, seed=plan.seeds[0], threads=threads)
+        sim.set_state(position=start.position, velocity=start.velocity, angular_velocity=np.zeros((R, N, 3)),
+                      rolling=np.zeros((R, N), dtype=bool))
+        sim.step(10)  # compiles the kernels
+        setups.append(time.perf_counter() - t0)
+        n = 100
+        while True:
+            t0 = time.perf_counter()
+            sim.step(n)
+            elapsed = time.perf_counter() - t0
+            if elapsed >= 0.5 * per_kind or n >= 10_000_000:
+                break
+            n = int(n * min(100.0, max(2.0, per_kind / max(elapsed, 1e-4))))
+        rates[kind] = R * N * n / elapsed
+        del sim
+    setup = 2 * max(setups, default=0.0) + ANALYSIS_SECONDS   # two Simulations per run (equilibration, drive)
+    return Speed(rates, setup, time.perf_counter() - t_start)
+
+
+def schedule_seconds(durations, workers: int = 1) -> float:
+    """Wall time of ``durations`` run longest first on ``workers`` parallel slots."""
+    loads = [0.0] * max(1, int(workers))
+    for d in sorted(durations, reverse=True):
+        i = loads.index(min(loads))
+        loads[i] += d
+    return max(loads)
+
+
+def _minutes(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def _clock_at(seconds_from_now: float) -> str:
+    return datetime.fromtimestamp(time.time() + seconds_from_now, timezone.utc).strftime("%H:%M UTC")
+
+
+class _Tracker:
+    """Overall progress: one line per finished run with the elapsed time and an ETA."""
+
+    def __init__(self, estimates: Mapping[str, float | None], workers: int, log):
+        self.estimates = dict(estimates)
+        self.workers = workers
+        self.log = log
+        self.start = time.perf_counter()
+        self.finished: dict[str, tuple[float, str]] = {}
+
+    def done(self, job: str, wall: float, how: str) -> None:
+        self.finished[job] = (wall, how)
+        n, total = len(self.finished), len(self.estimates)
+        elapsed = time.perf_counter() - self.start
+        line = f"reproduce: [{n}/{total}] {job} {how}" + (f" in {_minutes(wall)}" if how != "reused" else "") + \
+            f"; elapsed {_minutes(elapsed)}"
+        remaining = [self.estimates[j] for j in self.estimates if j not in self.finished]
+        if n < total and all(e is not None for e in remaining):
+            ran = [(w, self.estimates[j]) for j, (w, h) in self.finished.items()
+                   if h in ("done", "resumed") and self.estimates[j]]
+            est_sum = sum(e for _, e in ran)
+            ratio = sum(w for w, _ in ran) / est_sum if est_sum > 0 else 1.0
+            eta = ratio * schedule_seconds(remaining, self.workers)
+            line += f", ETA {_minutes(eta)} (~{_clock_at(eta)})" + \
+                (f"; runs take {ratio:.2f}x the estimate so far" if ran else "")
+        self.log(line)
+
+
+# ---- reusing and resuming the runs of an earlier attempt ------------------------------------------
+#: The settings of a reproduction, kept in its folder so that a rerun reuses only matching runs.
+SETTINGS_FILE = "reproduce.json"
+
+
+def _check_settings(out_dir: Path, settings: dict) -> None:
+    path = out_dir / SETTINGS_FILE
+    settings = json.loads(json.dumps(settings))
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, ValueError):
+            old = None
+        if old != settings:
+            diff = sorted(k for k in set(settings) | set(old or {}) if (old or {}).get(k) != settings.get(k))
+            raise TaichiSegError(f"{out_dir} holds a reproduction made with other settings "
+                                 f"({', '.join(diff) or 'unreadable ' + SETTINGS_FILE}); rerun with the same "
+                                 f"options, or choose another --out")
+        return
+    path.write_text(json.dumps(settings, indent=1) + "\n")
+
+
+def job_state(folder: Path) -> tuple[str, str | None, float]:
+    """What an earlier attempt left in ``folder``: (state, reason, fraction already simulated).
+
+    state: "new" (no run there), "reuse" (completed), "resume" (interrupted, killed or still marked
+    running: it goes on from its latest checkpoint), "failed" (failed for another reason; left as
+    it is, its reason reported).
+    """
+    mpath = Path(folder) / "manifest.json"
+    if not mpath.is_file():
+        return "new", None, 0.0
+    try:
+        m = json.loads(mpath.read_text())
+    except (OSError, ValueError) as exc:
+        return "failed", f"unreadable manifest ({exc}); delete {folder} to run it again", 0.0
+    status, reason = m.get("status"), m.get("reason") or ""
+    if status == "completed":
+        return "reuse", None, 1.0
+    try:
+        frac = min(1.0, max(0.0, float(m.get("progress_time") or 0.0) / float(m.get("seconds"))))
+    except (TypeError, ValueError, ZeroDivisionError):
+        frac = 0.0
+    if status == "running" or reason.startswith("interrupted"):
+        return "resume", None, frac if m.get("checkpoint") else 0.0
+    return "failed", f"failed in an earlier attempt: {reason or status}; delete {folder} to run it again", frac
+
+
+def _install_stop_signals():
+    """SIGTERM and SIGHUP raise KeyboardInterrupt, so a stopped reproduction still writes its report."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt()
+
+    old = {}
+    for name in ("SIGTERM", "SIGHUP"):
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            old[sig] = signal.signal(sig, handler)
+    return old
+
+
 def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable | None = None,
               calibration: Mapping | None = None, progress: bool = False, log=print,
-              formats=("png", "pdf"), workers: int = 1) -> Path:
+              formats=("png", "pdf"), workers: int = 1, profile: str | None = None,
+              resumer: Callable | None = None, speed: Speed | None = None) -> Path:
     """Run c1, c2, c2-light and both ablations, analyse them and write ``report.md``.
+
+    Before starting it prints an estimate of the wall time (``speed``, or a few seconds' measurement
+    of this machine with the default runner) and, after each run, one line with the overall
+    progress and an ETA. Rerun with the same ``out_dir``, it reuses the runs that completed and
+    resumes the interrupted ones from their checkpoints. Interrupted (Ctrl-C, SIGTERM, SIGHUP), it
+    writes a partial report.md that names the missing runs and rows, then re-raises
+    KeyboardInterrupt.
 
     Args:
         out_dir: folder for the runs (``paper/<key>``, ``calibrated/<key>``) and the report.
@@ -454,20 +702,28 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
         formats: figure formats written by the analyses.
         workers: run that many scenario runs at once in separate processes (only with the
             default runner); 1 runs them one after another in this process.
+        profile: numerics profile ("reference", "fast") for every run, or None (the configs').
+        resumer: callable ``(folder, progress=)`` continuing an interrupted run; None imports
+            ``taichi_seg.recording.resume_run``.
+        speed: this machine's speed for the estimate; None measures it (default runner only;
+            with another runner no estimate is made).
     Returns:
         Path of report.md.
     """
     if size not in PLANS:
         raise TaichiSegError(f"unknown size {size!r} (choose from {', '.join(PLANS)})")
-    if runner is None:
+    default_runner = runner is None
+    if default_runner:
         load_runner()  # fail early, with a clear message, if the runner is missing
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     notes = [f"Size: `{size}`" + {"full": " (the paper's protocol: the scenario files' defaults).",
-                                  "quick": " (shortened to fit ~15 min on 2 CPU cores; numbers are indicative "
-                                           "only, the paper's protocol is `--full`).",
+                                  "quick": " (shortened; numbers are indicative only, the paper's protocol is "
+                                           "`--full`).",
                                   "tiny": " (smoke test: the numbers mean nothing)."}[size],
              f"Arch: `{arch}`."]
+    if profile is not None:
+        notes.append(f"Numerics profile: `{profile}` (each run's manifest records its resolved k and dt).")
     notes += [f"Run {_describe(s)}" for s in PLANS[size]]
     sets = [("paper", {})] + ([("calibrated", dict(calibration.get("overrides", {})))] if calibration else [])
     jobs = []
@@ -475,52 +731,151 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
         for spec in PLANS[size]:
             kwargs = dict(spec.kwargs)
             extra = {k: v for k, v in cal_overrides.items() if not (spec.key == "c1" and k.startswith("hill."))}
+            if profile is not None:
+                extra = {"numerics.profile": profile, **extra}
             if extra:
                 kwargs["overrides"] = {**kwargs.get("overrides", {}), **extra}
-            jobs.append((label, spec, kwargs, out_dir / label / spec.key))
+            jobs.append((f"{label}/{spec.key}", label, spec, kwargs, out_dir / label / spec.key))
+    _check_settings(out_dir, {"size": size, "arch": arch, "profile": profile,
+                              "runs": {jid: kwargs for jid, _, _, kwargs, _ in jobs}})
     made: dict[str, dict[str, Path]] = {label: {} for label, _ in sets}
     failures: dict[str, str] = {}
+    states = {jid: job_state(folder) for jid, _, _, _, folder in jobs}
 
-    def finish(label, spec, folder, path, error):
+    # the estimate, before anything runs
+    estimates: dict[str, float | None] = {jid: None for jid, *_ in jobs}
+    try:
+        if speed is None and default_runner:
+            log(f"reproduce: measuring this machine's speed (a few seconds)...")
+            speed = measure_speed([(spec, kw) for jid, _, spec, kw, _ in jobs if states[jid][0] != "reuse"]
+                                  or [(jobs[0][2], jobs[0][3])], arch=arch)
+        if speed is not None:
+            for jid, _, spec, kwargs, _ in jobs:
+                state, _, frac = states[jid]
+                estimates[jid] = 0.0 if state in ("reuse", "failed") else \
+                    speed.setup + (1.0 - frac) * (speed.seconds(planned_work(spec, kwargs)) - speed.setup)
+    except (TaichiSegError, ImportError) as exc:
+        log(f"reproduce: no time estimate ({exc})")
+        speed = None
+    counts = {s: sum(1 for st, _, _ in states.values() if st == s) for s in ("new", "reuse", "resume", "failed")}
+    summary = (f"reproduce: {len(jobs)} runs: {counts['new']} to run, {counts['resume']} to resume, "
+               f"{counts['reuse']} finished earlier (reused), {counts['failed']} failed earlier (left as they are)")
+    log(summary)
+    n_workers = workers if (workers > 1 and default_runner) else 1
+    if speed is not None:
+        total = schedule_seconds([e for e in estimates.values() if e], n_workers)
+        work = sum(planned_work(spec, kw).sphere_steps for jid, _, spec, kw, _ in jobs
+                   if states[jid][0] in ("new", "resume"))
+        log(f"reproduce: estimated wall time {_minutes(total)} (~{_clock_at(total)}) for {work:.3g} sphere-steps "
+            f"on {n_workers} worker{'s' if n_workers > 1 else ''}, from this machine's speed now "
+            f"({speed.describe()}; measured in {speed.calibration_seconds:.0f} s)")
+        notes.append(f"Estimated wall time before starting: {_minutes(total)} ({speed.describe()}).")
+    tracker = _Tracker(estimates, n_workers, log)
+
+    def finish(jid, label, spec, folder, path, error, wall, how):
+        if error == "interrupted":   # a worker stopped by the interrupt: missing, not failed
+            tracker.done(jid, wall, "interrupted")
+            return
         if error is not None:
-            failures[f"{label}/{spec.key}"] = error
+            failures[jid] = error
             path = folder if (folder / "manifest.json").exists() else None
+            how = "failed"
         if path is not None:
             try:
-                analyze_run(path, formats=formats)
+                if not (how == "reused" and (Path(path) / "analysis.json").exists()):
+                    analyze_run(path, formats=formats)
                 made[label][spec.key] = Path(path)
             except TaichiSegError as exc:
-                failures[f"{label}/{spec.key}"] = f"analysis failed: {exc}"
+                failures[jid] = f"analysis failed: {exc}"
+        tracker.done(jid, wall, how)
 
-    if workers > 1 and runner is None:
-        # Taichi uses one core per process here (TAICHI_NOTES.md): spread the runs over processes,
-        # longest first. Progress bars would interleave, so the workers run quietly.
-        import concurrent.futures as cf
-        import multiprocessing as mp
+    todo = []
+    for job in jobs:
+        jid, label, spec, kwargs, folder = job
+        state, reason, _ = states[jid]
+        if state == "reuse":
+            finish(jid, label, spec, folder, folder, None, 0.0, "reused")
+        elif state == "failed":
+            finish(jid, label, spec, folder, None, reason, 0.0, "failed")
+        else:
+            todo.append(job)
 
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-            futures = {}
-            for label, spec, kwargs, folder in sorted(jobs, key=lambda j: -_cost(j[2])):
-                log(f"reproduce: {label} / {_describe(spec)}")
-                futures[pool.submit(_run_job, spec.scenario, spec.variant, str(folder), arch, kwargs)] = \
-                    (label, spec, folder)
-            for fut in cf.as_completed(futures):
-                label, spec, folder = futures[fut]
-                path, error = fut.result()
-                log(f"reproduce: {label} / {spec.key} {'failed: ' + error if error else 'done'}")
-                finish(label, spec, folder, Path(path) if path else None, error)
-    else:
-        runner = runner or load_runner()
-        for label, spec, kwargs, folder in jobs:
-            log(f"reproduce: {label} / {_describe(spec)}")
-            try:
-                path, error = runner(spec.scenario, variant=spec.variant, out=folder, arch=arch,
-                                     progress=progress, **kwargs), None
-            except TaichiSegError as exc:
-                path, error = None, str(exc)
-            finish(label, spec, folder, path, error)
-    return write_report(out_dir, made["paper"], made.get("calibrated"), calibration, notes=notes,
-                        failures=failures)
+    old_signals = _install_stop_signals()
+    interrupted = False
+    try:
+        if n_workers > 1:
+            _run_pool(todo, states, arch, n_workers, estimates, log, finish)
+        else:
+            runner = runner or load_runner()
+            for jid, label, spec, kwargs, folder in todo:
+                resume = states[jid][0] == "resume"
+                log(f"reproduce: {'resuming' if resume else 'running'} {label} / {_describe(spec)}")
+                t0 = time.perf_counter()
+                try:
+                    if resume:
+                        path = (resumer or _load_resumer())(folder, progress=progress)
+                    else:
+                        path = runner(spec.scenario, variant=spec.variant, out=folder, arch=arch,
+                                      progress=progress, **kwargs)
+                    error = None
+                except TaichiSegError as exc:
+                    path, error = None, str(exc)
+                finish(jid, label, spec, folder, path, error, time.perf_counter() - t0,
+                       "resumed" if resume else "done")
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        for sig, handler in old_signals.items():
+            signal.signal(sig, handler)
+    missing = None
+    if interrupted:
+        missing = {jid: "interrupted: " + ("started, resumes from its checkpoint on a rerun"
+                                           if (folder / "manifest.json").exists() else "not started")
+                   for jid, label, spec, _, folder in jobs
+                   if spec.key not in made[label] and jid not in failures}
+    report = write_report(out_dir, made["paper"], made.get("calibrated"), calibration, notes=notes,
+                          failures=failures, missing=missing)
+    if interrupted:
+        log(f"reproduce: interrupted; partial report {report} ({len(missing)} of {len(jobs)} runs missing). "
+            f"Run the same command again (same --out) to reuse the finished runs and resume the others.")
+        raise KeyboardInterrupt()
+    return report
+
+
+def _run_pool(todo, states, arch, workers, estimates, log, finish) -> None:
+    """Run ``todo`` in worker processes, longest first; on an interrupt stop the workers."""
+    # Taichi uses one core per process here (TAICHI_NOTES.md): spread the runs over processes.
+    # Progress bars would interleave, so the workers run quietly.
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    try:
+        futures = {}
+        for job in sorted(todo, key=lambda j: -(estimates.get(j[0]) or _cost(j[3]))):
+            jid, label, spec, kwargs, folder = job
+            resume = states[jid][0] == "resume"
+            log(f"reproduce: {'resuming' if resume else 'queued'} {label} / {_describe(spec)}")
+            futures[pool.submit(_run_job, spec.scenario, spec.variant, str(folder), arch, kwargs, resume)] = job
+        for fut in cf.as_completed(futures):
+            jid, label, spec, kwargs, folder = futures[fut]
+            path, error, wall = fut.result()
+            finish(jid, label, spec, folder, Path(path) if path else None, error, wall,
+                   "resumed" if states[jid][0] == "resume" else "done")
+    except BaseException:
+        # the workers got Ctrl-C too (same process group), but not a SIGTERM sent to this process:
+        # give them a moment to mark their runs interrupted, then stop them (SIGTERM does the same)
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        deadline = time.perf_counter() + 10.0
+        for p in procs:
+            p.join(timeout=max(0.0, deadline - time.perf_counter()))
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+                p.join(timeout=10.0)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _cost(kwargs: Mapping) -> float:
@@ -528,14 +883,30 @@ def _cost(kwargs: Mapping) -> float:
     return float(kwargs.get("seconds", 600.0)) * float(kwargs.get("replicas", 4))
 
 
-def _run_job(scenario, variant, folder, arch, kwargs):
-    """One run in a worker process: (run folder or None, error message or None)."""
+def _run_job(scenario, variant, folder, arch, kwargs, resume=False):
+    """One run in a worker process: (run folder or None, error message or None, wall seconds)."""
+    t0 = time.perf_counter()
     try:
+        if resume:
+            return str(_load_resumer()(folder, progress=False)), None, time.perf_counter() - t0
         # one thread each: the workers already fill the cores
         kwargs = {"threads": 1, **kwargs} if arch == "cpu" else kwargs
-        return str(load_runner()(scenario, variant=variant, out=folder, arch=arch, progress=False, **kwargs)), None
+        path = load_runner()(scenario, variant=variant, out=folder, arch=arch, progress=False, **kwargs)
+        return str(path), None, time.perf_counter() - t0
     except TaichiSegError as exc:
-        return None, str(exc)
+        return None, str(exc), time.perf_counter() - t0
+    except KeyboardInterrupt:   # the run marked its folder interrupted; a rerun resumes it
+        return None, "interrupted", time.perf_counter() - t0
+
+
+def _load_resumer() -> Callable:
+    """``taichi_seg.recording.resume_run``, imported on first use."""
+    try:
+        from ..recording import resume_run
+    except ImportError as exc:
+        raise TaichiSegError(f"reproduce: run resumer not available (taichi_seg.recording.resume_run: {exc})") \
+            from None
+    return resume_run
 
 
 def load_runner() -> Callable:
