@@ -11,7 +11,7 @@ import argparse
 import sys
 
 from .errors import ConfigError
-from .params import parse_override
+from .params import PROFILE_HELP, PROFILES, parse_override, profile_overrides
 
 
 def _overrides(items) -> dict:
@@ -48,7 +48,8 @@ def cmd_run(args) -> int:
 
     path = run_scenario(
         args.scenario, seconds=args.seconds, replicas=args.replicas, seed=args.seed, variant=args.variant,
-        overrides=_overrides(args.set), n_smooth=args.n_smooth, n_rough=args.n_rough, groups=_groups(args.groups),
+        overrides={**_overrides(args.set), **profile_overrides(args.profile)}, n_smooth=args.n_smooth,
+        n_rough=args.n_rough, groups=_groups(args.groups),
         out=args.out, arch=args.arch, threads=args.threads, snapshot_times=_times(args.snapshot_times),
         snapshot_every=args.snapshot_every, sample_every=args.sample_every, equilibration=args.equilibration,
         checkpoint_every=args.checkpoint_every, progress=progress_wanted(args.quiet), movie=args.movie,
@@ -96,6 +97,7 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--variant", help="a named variant of the scenario, e.g. no-sliding, no-rolling-friction")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="parameter override in SI units, e.g. drive.amplitude=0.02 (repeatable)")
+    p.add_argument("--profile", choices=tuple(PROFILES), help=PROFILE_HELP + " (none: the config's)")
     p.add_argument("--n-smooth", type=int, help="number of smooth (light) spheres")
     p.add_argument("--n-rough", type=int, help="number of rough (dark) spheres")
     p.add_argument("--groups", help="replica-group sizes (smooth spheres), e.g. 25,50,75,100 (c2-light)")

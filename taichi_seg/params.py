@@ -92,7 +92,7 @@ class SpeciesParams:
 class ContactParams:
     """Sphere-sphere and sphere-wall collisions (MODEL.md sections 4 and 5)."""
 
-    stiffness: float = 6613.0  #: normal spring k [N m^-1]; default 1e4 m g / d
+    stiffness: Any = "profile"  #: normal spring k [N m^-1], or "profile": from numerics.profile
     restitution: float = 0.90  #: normal restitution e of a pair collision [-] (gamma_N from it)
     sphere_friction: Any = "mean"  #: nu_k: "mean" of the two species' mu_k, or a number [-]
     wall_stiffness_factor: float = 2.0  #: k_w / k [-]; 2 gives walls the pairs' t_c and e
@@ -100,7 +100,11 @@ class ContactParams:
     wall_friction: Any = "species"  #: nu_w: "species" (the sphere's mu_k) or a number [-]
 
     def __post_init__(self) -> None:
-        _positive(self.stiffness, "contact.stiffness")
+        if isinstance(self.stiffness, str):
+            _check(self.stiffness == "profile", "contact.stiffness",
+                   f'must be "profile" or a stiffness in N/m (got {self.stiffness!r})')
+        else:
+            _positive(self.stiffness, "contact.stiffness")
         _check(0 < self.restitution <= 1, "contact.restitution", f"must be in (0, 1] (got {self.restitution!r})")
         if isinstance(self.sphere_friction, str):
             _check(self.sphere_friction == "mean", "contact.sphere_friction",
@@ -196,10 +200,40 @@ class HillParams:
 
 
 @dataclass(frozen=True)
+class NumericsProfile:
+    """A named choice of the two numerics that set the step count: k and dt (issue 13).
+
+    k = ``stiffness_mgd`` x m g / d, rounded down to a whole N/m (this gives the shipped configs'
+    6613 N/m for the reference); dt = t_c / ``dt_divisor`` with t_c the pair collision time at
+    that k. Used where ``contact.stiffness = "profile"`` and ``numerics.dt = "auto"``; a number
+    set for either (config file, ``--set``, a sweep or calibration override) wins over the profile.
+    """
+
+    name: str
+    stiffness_mgd: float  #: k in units of m g / d [-]
+    dt_divisor: float     #: dt = t_c / dt_divisor [-]
+    provisional: bool     #: not yet backed by the convergence study (issue 13 item 1)
+    note: str
+
+
+#: The numerics profiles. "reference" is the default and every result so far; "fast" is
+#: PROVISIONAL: a 3.2x longer collision time and 30 steps per collision (5.3x fewer steps), chosen
+#: before the convergence study (issue 13 item 1) exists; do not use it for published numbers.
+PROFILES = {
+    "reference": NumericsProfile("reference", 1.0e4, 50.0, False,
+                                 "k = 1e4 m g/d, dt = t_c/50: every result so far"),
+    "fast": NumericsProfile("fast", 1.0e3, 30.0, True,
+                            "PROVISIONAL: k = 1e3 m g/d, dt = t_c/30, not validated by the convergence study"),
+}
+DEFAULT_PROFILE = "reference"
+
+
+@dataclass(frozen=True)
 class NumericsParams:
     """Time stepping and neighbour search (MODEL.md section 7)."""
 
-    dt: Any = "auto"  #: time step [s], or "auto" = collision time / 50
+    profile: str = DEFAULT_PROFILE  #: "reference" or "fast" (:data:`PROFILES`): k and dt when not set
+    dt: Any = "auto"  #: time step [s], or "auto" = collision time / the profile's divisor (50 reference)
     precision: str = "f64"  #: "f64" (default, MODEL.md section 1) or "f32"
     cell_capacity: int = 8  #: spheres one neighbour cell can hold; overflow is an error
     neighbour_capacity: int = 16  #: Verlet-list slots per sphere; overflow is an error
@@ -207,6 +241,8 @@ class NumericsParams:
     max_overlap: float = 0.1  #: stability guard: largest allowed overlap as a fraction of d
 
     def __post_init__(self) -> None:
+        _check(self.profile in PROFILES, "numerics.profile",
+               f"must be one of {', '.join(PROFILES)} (got {self.profile!r})")
         if isinstance(self.dt, str):
             _check(self.dt == "auto", "numerics.dt", f'must be "auto" or seconds (got {self.dt!r})')
         else:
@@ -265,9 +301,22 @@ class Params:
         return 0.5 * self.spheres.mass
 
     @property
+    def profile(self) -> NumericsProfile:
+        """The numerics profile in force (numerics.profile)."""
+        return PROFILES[self.numerics.profile]
+
+    @property
+    def stiffness(self) -> float:
+        """k [N m^-1]: contact.stiffness, or the profile's (k/(m g/d) rounded down to whole N/m)."""
+        if self.contact.stiffness == "profile":
+            s = self.spheres
+            return float(math.floor(self.profile.stiffness_mgd * s.mass * GRAVITY / s.diameter))
+        return float(self.contact.stiffness)
+
+    @property
     def omega0(self) -> float:
         """Undamped contact frequency sqrt(k / m_bar) [rad s^-1]."""
-        return math.sqrt(self.contact.stiffness / self.reduced_mass)
+        return math.sqrt(self.stiffness / self.reduced_mass)
 
     @property
     def gamma_n(self) -> float:
@@ -277,7 +326,7 @@ class Params:
     @property
     def wall_stiffness(self) -> float:
         """k_w [N m^-1]."""
-        return self.contact.wall_stiffness_factor * self.contact.stiffness
+        return self.contact.wall_stiffness_factor * self.stiffness
 
     @property
     def wall_omega0(self) -> float:
@@ -299,10 +348,18 @@ class Params:
 
     @property
     def dt(self) -> float:
-        """Time step [s]: numerics.dt, or collision_time / 50 when "auto" (MODEL.md section 7)."""
+        """Time step [s]: numerics.dt, or collision_time / the profile's divisor when "auto" (MODEL.md 7)."""
         if self.numerics.dt == "auto":
-            return self.collision_time / 50.0
+            return self.collision_time / self.profile.dt_divisor
         return float(self.numerics.dt)
+
+    def numerics_record(self) -> dict[str, Any]:
+        """What a manifest records of the numerics: profile, resolved k and dt, and where each came from."""
+        return {"profile": self.numerics.profile, "provisional": self.profile.provisional,
+                "stiffness": self.stiffness, "dt": self.dt, "collision_time": self.collision_time,
+                "steps_per_collision": self.collision_time / self.dt,
+                "stiffness_from": "profile" if self.contact.stiffness == "profile" else "contact.stiffness",
+                "dt_from": "profile" if self.numerics.dt == "auto" else "numerics.dt"}
 
     @property
     def crest_x(self) -> float:
@@ -516,6 +573,21 @@ PER_REPLICA_KEYS = (
 )
 
 
+#: Help text of the commands' ``--profile`` option.
+PROFILE_HELP = ('numerics profile: "reference" (k = 1e4 m g/d, dt = t_c/50; the default) or "fast" '
+                "(PROVISIONAL, not validated: k = 1e3 m g/d, dt = t_c/30, ~5x fewer steps); an explicit "
+                "contact.stiffness or numerics.dt (config, --set) wins over it")
+
+
+def profile_overrides(profile: str | None) -> dict[str, Any]:
+    """``{"numerics.profile": profile}`` for a command's ``--profile`` (empty for None); checks the name."""
+    if profile is None:
+        return {}
+    if profile not in PROFILES:
+        raise ConfigError(f"unknown numerics profile '{profile}' (known: {', '.join(PROFILES)})")
+    return {"numerics.profile": profile}
+
+
 def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     out = {}
     for k, v in tree.items():
@@ -552,6 +624,7 @@ def check_replica_compatible(base: Params, other: Params) -> None:
 __all__ = [
     "GRAVITY", "SMOOTH", "ROUGH", "ABSENT", "SPECIES_NAMES", "Params", "SpheresParams", "SpeciesParams",
     "ContactParams", "SubstrateParams", "DriveParams", "BoxParams", "HillParams", "NumericsParams",
+    "NumericsProfile", "PROFILES", "DEFAULT_PROFILE", "PROFILE_HELP", "profile_overrides",
     "load_params", "params_from_dict", "parse_override", "shipped_configs", "config_path",
     "PER_REPLICA_KEYS", "flat_dict", "check_replica_compatible", "replace",
 ]

@@ -559,6 +559,8 @@ def _manifest(plan: RunPlan, params: Params, arch: str, threads, command) -> dic
         "groups": [dict(g) for g in plan.group_labels], "seeds": list(plan.seeds),
         "replicas": plan.n_replicas, "n_slots": plan.n_slots, "arch": arch,
         "precision": params.numerics.precision, "threads": threads, "mode": None, "dt": params.dt,
+        "numerics_profile": params.numerics.profile, "stiffness": params.stiffness,
+        "numerics": params.numerics_record(),
         "versions": versions(), "git_revision": git_revision(), "start_time": _utc_now(), "end_time": None,
         "wall_seconds": 0.0, "seconds": plan.seconds, "status": "running", "reason": None,
         "crest_x": params.crest_x, "box": {"length": params.box.length, "width": params.box.width},

@@ -129,7 +129,7 @@ class Simulation:
         self.radius = p.spheres.radius
         self.mass = p.spheres.mass
         self.inertia = p.spheres.inertia
-        self.k = p.contact.stiffness
+        self.k = p.stiffness
         self.k_wall = p.wall_stiffness
         self.m_bar = p.reduced_mass
         self.dt = p.dt

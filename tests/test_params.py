@@ -20,7 +20,8 @@ def test_shipped_configs_carry_the_papers_values():
 def test_derived_contact_quantities_match_model_section_8():
     p = ts.load_params("c1")
     assert p.spheres.mass == pytest.approx(2.730e-4, rel=1e-3)
-    assert p.contact.stiffness == pytest.approx(1e4 * p.spheres.mass * 9.81 / p.spheres.diameter, rel=1e-3)
+    assert p.stiffness == 6613.0 and p.contact.stiffness == "profile"   # the reference profile: 1e4 m g / d
+    assert p.stiffness == pytest.approx(1e4 * p.spheres.mass * 9.81 / p.spheres.diameter, rel=1e-3)
     assert p.gamma_n == pytest.approx(467.0, rel=2e-3)  # MODEL.md 8: 467 1/s
     assert p.collision_time == pytest.approx(0.452e-3, rel=2e-3)
     assert p.dt == pytest.approx(p.collision_time / 50)

@@ -13,6 +13,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ..errors import TaichiSegError
+from ..params import PROFILE_HELP, PROFILES
 
 #: The calibration result shipped with the package (written by ``taichi-seg calibrate c2``).
 SHIPPED_CALIBRATION = Path(__file__).resolve().parent.parent / "sweep" / "calibration_result.json"
@@ -68,7 +69,7 @@ def cmd_reproduce(args) -> int:
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     log(f"reproduce: runs and report in {out} (rerun with --out {out} to reuse and resume them)")
     report = reproduce(out, size=size, arch=args.arch, calibration=calibration, workers=args.workers,
-                       progress=not args.quiet and args.workers == 1, profile=getattr(args, "profile", None),
+                       progress=not args.quiet and args.workers == 1, profile=args.profile,
                        log=log)
     print(report)
     return 0
@@ -101,6 +102,7 @@ def add_subcommands(subparsers) -> None:
     size.add_argument("--full", action="store_true", help="the paper's protocol (hours on a CPU)")
     size.add_argument("--tiny", action="store_true", help="smoke test in seconds; the numbers mean nothing")
     p.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "auto"), help="Taichi backend (default cpu)")
+    p.add_argument("--profile", choices=tuple(PROFILES), help=PROFILE_HELP + " (none: the configs')")
     p.add_argument("--out", help="folder for the runs and report.md (default recordings/reproduce-<UTC time>)")
     p.add_argument("--calibrated", metavar="FILE",
                    help='JSON {"name", "how", "overrides": {dotted key: value}}: also run this parameter set '

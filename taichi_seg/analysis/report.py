@@ -746,7 +746,7 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
     estimates: dict[str, float | None] = {jid: None for jid, *_ in jobs}
     try:
         if speed is None and default_runner:
-            log(f"reproduce: measuring this machine's speed (a few seconds)...")
+            log("reproduce: measuring this machine's speed (a few seconds, plus compiling)...")
             speed = measure_speed([(spec, kw) for jid, _, spec, kw, _ in jobs if states[jid][0] != "reuse"]
                                   or [(jobs[0][2], jobs[0][3])], arch=arch)
         if speed is not None:
@@ -754,8 +754,8 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
                 state, _, frac = states[jid]
                 estimates[jid] = 0.0 if state in ("reuse", "failed") else \
                     speed.setup + (1.0 - frac) * (speed.seconds(planned_work(spec, kwargs)) - speed.setup)
-    except (TaichiSegError, ImportError) as exc:
-        log(f"reproduce: no time estimate ({exc})")
+    except Exception as exc:  # noqa: BLE001 - a failed estimate must not stop the study
+        log(f"reproduce: no time estimate ({type(exc).__name__}: {exc})")
         speed = None
     counts = {s: sum(1 for st, _, _ in states.values() if st == s) for s in ("new", "reuse", "resume", "failed")}
     summary = (f"reproduce: {len(jobs)} runs: {counts['new']} to run, {counts['resume']} to resume, "

@@ -185,14 +185,14 @@ def mapping(params: Params, *, floor_stiffness_factor: float = 2.0, floor_restit
         nu_w = mu_k
     else:
         nu_w = (float(params.contact.wall_friction),) * 2
-    k_floor = floor_stiffness_factor * params.contact.stiffness
+    k_floor = floor_stiffness_factor * params.stiffness
     gamma_floor = _restitution_damping(floor_restitution, math.sqrt(k_floor / m))
     factor = params.substrate.rolling_force_factor
     period = 1.0 / params.drive.frequency if params.drive.amplitude > 0 and params.drive.frequency > 0 else 0.0
     dt = params.dt
     return LammpsMapping(
         dt=dt, radius=sp.radius, diameter=sp.diameter, density=sp.density, mass=m,
-        k_pair=params.contact.stiffness, gamma_pair=params.gamma_n, nu_pair=nu,
+        k_pair=params.stiffness, gamma_pair=params.gamma_n, nu_pair=nu,
         k_wall=params.wall_stiffness, gamma_wall=params.gamma_n_wall, nu_wall=tuple(nu_w),
         k_floor=k_floor, gamma_floor=gamma_floor, kt_floor=2.0 / 7.0 * k_floor, mu_floor=mu_k,
         k_roll=k_roll, gamma_roll=gamma_roll,

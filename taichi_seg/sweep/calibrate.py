@@ -232,6 +232,7 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
                 f"rms(f_l(t) - paper fit) + max(0, {DARK_TARGET} - f_d(T)); seeds from {seed}; "
                 f"{core_seconds:.0f} core-seconds of batches"),
         "numerics_dt": fixed.get("numerics.dt"),
+        "numerics": best_plan.params[0].numerics_record(),
         "search": {"box": {k: list(v) for k, v in box.items()}, "choices": {k: list(v) for k, v in choices.items()},
                    "fixed": fixed, "points": points, "stage1_points": n1, "stage2_points": n2,
                    "seconds": seconds, "coarse_seconds": coarse_seconds, "seeds": seeds,

@@ -13,7 +13,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..params import parse_override
+from ..params import PROFILE_HELP, PROFILES, parse_override, profile_overrides
 
 
 def _overrides(items) -> dict:
@@ -41,6 +41,7 @@ def _add_execution(p) -> None:
     p.add_argument("--n-smooth", type=int, help="smooth spheres per replica (none: the scenario's)")
     p.add_argument("--n-rough", type=int, help="rough spheres per replica (none: the scenario's)")
     p.add_argument("--equilibration", type=float, help="settling time [s] (none: the scenario's)")
+    p.add_argument("--profile", choices=tuple(PROFILES), help=PROFILE_HELP + " (none: the configs')")
 
 
 def cmd_sweep(args) -> int:
@@ -51,7 +52,8 @@ def cmd_sweep(args) -> int:
         raise ConfigError("sweep needs at least one --grid key=lo:hi:n")
     spec = SweepSpec(args.scenario, axes=tuple(parse_axis(g) for g in args.grid), seeds=args.seeds, seed=args.seed,
                      seconds=args.seconds, sample_every=args.sample_every, equilibration=args.equilibration,
-                     overrides=_overrides(args.set), n_smooth=args.n_smooth, n_rough=args.n_rough,
+                     overrides={**_overrides(args.set), **profile_overrides(args.profile)},
+                     n_smooth=args.n_smooth, n_rough=args.n_rough,
                      max_replicas=args.max_replicas, arch=args.arch)
     out = args.out or Path("recordings") / "sweeps" / f"{Path(args.scenario).stem}-{_stamp()}"
     path = run_sweep(spec, out, _executor(args), command=["taichi-seg", *sys.argv[1:]],
@@ -94,7 +96,8 @@ def cmd_calibrate(args) -> int:
     result = calibrate(args.scenario, out, points=args.points, seconds=args.seconds, seeds=args.seeds,
                        coarse_seconds=args.coarse_seconds, coarse_seeds=args.coarse_seeds,
                        coarse_fraction=args.coarse_fraction, refine=args.refine, shrink=args.shrink, box=box,
-                       choices=choices, fixed=_overrides(args.fix), seed=args.seed, sample_every=args.sample_every,
+                       choices=choices, fixed={**_overrides(args.fix), **profile_overrides(args.profile)},
+                       seed=args.seed, sample_every=args.sample_every,
                        executor=_executor(args), max_replicas=args.max_replicas, result_path=args.result,
                        command=["taichi-seg", *sys.argv[1:]], n_smooth=args.n_smooth, n_rough=args.n_rough,
                        equilibration=args.equilibration)

@@ -193,6 +193,7 @@ def _open_folder(out: Path, plan: Plan, executor_info: dict, command) -> SweepFo
         "axis_keys": plan.axis_keys, "common_overrides": plan.common,
         "points": [{"id": i, "values": v, "overrides": o} for i, v, o in zip(plan.ids, plan.values, plan.overrides)],
         "max_replicas": plan.spec.max_replicas, "arch": plan.spec.arch, "mode": plan.spec.mode,
+        "numerics": plan.params[0].numerics_record(),
         "executor": executor_info, "versions": versions(), "git_revision": git_revision(),
         "command": list(command) if command else None, "status": "running", "updated": _utc_now(),
     })
