@@ -3,10 +3,11 @@
 #
 #   bash benchmarks/gpu_check.sh            # from the repository root (or anywhere: it cd's there)
 #
-# 1. Finds a Python that can import taichi, numpy and pytest: .venv/bin/python first (a venv carried
-#    along with the working tree), then python3 (with the carried venv's site-packages when its
-#    interpreter path does not exist on this machine but the Python version matches). No network:
-#    nothing is downloaded; a missing module is reported by name.
+# 1. Finds a Python that can import numpy, taichi, scipy and pytest: .venv/bin/python first (a venv
+#    carried along with the working tree), then wheels in $WHEELS (default benchmarks/wheels/,
+#    installed with --no-index into a temporary venv), then python3 (with the carried venv's
+#    site-packages when its interpreter path does not exist here but the Python version matches).
+#    No network: nothing is downloaded; a missing module is reported by name (exit 2).
 # 2. Checks for CUDA (nvidia-smi and Taichi's CUDA backend). Without it: "no CUDA device", exit 0.
 # 3. Runs the engine tests on CUDA in mode "particles" with their CPU tolerances
 #    (tests/test_substrate.py T1-T5, tests/test_contact.py T6-T11, tests/test_engine.py T12 and the
@@ -37,12 +38,21 @@ summary() {  # status, exit code, extra JSON fields
 }
 
 # ---- 1. a Python with the modules -----------------------------------------------------------------
-NEED='import numpy, taichi, pytest, scipy, matplotlib'
+NEED='import numpy, taichi, pytest, scipy'   # what the engine tests and the benchmark import
 PY=""
 EXTRA_PATH=""
+WHEELS=${WHEELS:-$ROOT/benchmarks/wheels}
 if [ -x .venv/bin/python ] && .venv/bin/python -c "$NEED" >/dev/null 2>&1; then
   PY=.venv/bin/python
-else
+elif command -v python3 >/dev/null 2>&1 && ls "$WHEELS"/*.whl >/dev/null 2>&1; then
+  # wheels carried along (no index, no network): a venv on top of the system's packages
+  say "installing from $WHEELS (no index): $(ls "$WHEELS" | tr '\n' ' ')"
+  VENV=${TMPDIR:-/tmp}/taichi-seg-gpu-check-venv
+  python3 -m venv --system-site-packages "$VENV" >>"$OUT/gpu_check.log" 2>&1 \
+    && "$VENV/bin/pip" install -q --no-index --find-links "$WHEELS" numpy taichi pytest scipy >>"$OUT/gpu_check.log" 2>&1
+  if "$VENV/bin/python" -c "$NEED" >/dev/null 2>&1; then PY=$VENV/bin/python; else say "install from $WHEELS failed (see gpu_check.log)"; fi
+fi
+if [ -z "$PY" ]; then
   if [ -e .venv ]; then say ".venv/bin/python is not usable here (its interpreter: $(readlink -f .venv/bin/python 2>/dev/null || echo '?'))"; fi
   if command -v python3 >/dev/null 2>&1; then
     VER=$(python3 -c 'import sys; print(f"python{sys.version_info[0]}.{sys.version_info[1]}")')
@@ -53,12 +63,12 @@ else
       PY=python3
     else
       MISSING=$(python3 - <<'PYEOF' 2>/dev/null
-import importlib
-print(" ".join(m for m in ("numpy", "taichi", "pytest", "scipy", "matplotlib") if importlib.util.find_spec(m) is None))
+import importlib.util
+print(" ".join(m for m in ("numpy", "taichi", "pytest", "scipy") if importlib.util.find_spec(m) is None))
 PYEOF
 )
       say "no usable Python: python3 ($(python3 --version 2>&1)) lacks: ${MISSING:-?}; .venv not usable either."
-      say "carry a .venv (built for the same Python version) with the working tree, or preinstall the wheels"
+      say "carry a .venv (built for the same Python version) with the working tree, put wheels in $WHEELS, or preinstall them"
       summary missing_modules 2 ", \"missing\": \"${MISSING:-unknown}\""
     fi
   else
