@@ -203,9 +203,11 @@ class HillParams:
 class NumericsProfile:
     """A named choice of the two numerics that set the step count: k and dt (issue 13).
 
-    k = ``stiffness_mgd`` x m g / d, rounded down to a whole N/m (this gives the shipped configs'
-    6613 N/m for the reference); dt = t_c / ``dt_divisor`` with t_c the pair collision time at
-    that k. Used where ``contact.stiffness = "profile"`` and ``numerics.dt = "auto"``; a number
+    k = ``stiffness_mgd`` x m g / d with m g / d rounded down to four digits as the shipped
+    configs always had it (1e4 m g/d = 6613 N/m; computed as floor(1e4 m g/d) / (1e4 /
+    stiffness_mgd), so the reference is 6613.0 N/m and fast 661.3 N/m to the bit, the values
+    earlier runs and probes set by hand); dt = t_c / ``dt_divisor`` with t_c the pair collision
+    time at that k. Used where ``contact.stiffness = "profile"`` and ``numerics.dt = "auto"``; a number
     set for either (config file, ``--set``, a sweep or calibration override) wins over the profile.
     """
 
@@ -307,10 +309,10 @@ class Params:
 
     @property
     def stiffness(self) -> float:
-        """k [N m^-1]: contact.stiffness, or the profile's (k/(m g/d) rounded down to whole N/m)."""
+        """k [N m^-1]: contact.stiffness, or the profile's (:class:`NumericsProfile`)."""
         if self.contact.stiffness == "profile":
             s = self.spheres
-            return float(math.floor(self.profile.stiffness_mgd * s.mass * GRAVITY / s.diameter))
+            return float(math.floor(1.0e4 * s.mass * GRAVITY / s.diameter)) / (1.0e4 / self.profile.stiffness_mgd)
         return float(self.contact.stiffness)
 
     @property

@@ -34,10 +34,13 @@ def test_fast_profile_resolves_k_and_dt():
     ref = ts.load_params("c2")
     fast = ts.load_params("c2", {"numerics.profile": "fast"})
     assert fast.profile.provisional and "PROVISIONAL" in fast.profile.note
-    assert fast.stiffness == math.floor(1e3 * _mgd(fast)) == 661.0
+    assert fast.stiffness == 661.3                     # what the C2 probes set by hand (contact.stiffness=661.3)
+    assert fast.stiffness == pytest.approx(1e3 * _mgd(fast), rel=2e-4)
     assert fast.dt == pytest.approx(fast.collision_time / 30, rel=1e-12)
     # t_c ~ 1/sqrt(k): 3.16x longer contacts, and 30 instead of 50 steps each: ~5.3x fewer steps
-    assert fast.collision_time / ref.collision_time == pytest.approx(math.sqrt(6613 / 661), rel=1e-9)
+    assert fast.collision_time / ref.collision_time == pytest.approx(math.sqrt(10), rel=1e-9)
+    by_hand = ts.load_params("c2", {"contact.stiffness": 661.3, "numerics.profile": "fast"})
+    assert by_hand.dt == fast.dt and by_hand.gamma_n == fast.gamma_n    # bit for bit
     assert ref.dt * 5.2 < fast.dt < ref.dt * 5.4
     # restitution is kept: gamma_N follows k
     assert math.exp(-fast.gamma_n * fast.collision_time / 2) == pytest.approx(0.90, rel=1e-12)
@@ -48,7 +51,7 @@ def test_explicit_stiffness_and_dt_win_over_the_profile():
     assert p.stiffness == 5000.0                       # explicit k wins
     assert p.dt == pytest.approx(p.collision_time / 30)   # dt "auto" still follows the profile's divisor
     q = ts.load_params("c2", {"numerics.profile": "fast", "numerics.dt": 1e-5})
-    assert q.dt == 1e-5 and q.stiffness == 661.0
+    assert q.dt == 1e-5 and q.stiffness == 661.3
     rec = p.numerics_record()
     assert rec["stiffness_from"] == "contact.stiffness" and rec["dt_from"] == "profile"
     assert q.numerics_record()["dt_from"] == "numerics.dt"
@@ -123,7 +126,7 @@ def test_manifest_records_profile_and_resolved_k_and_dt():
     from taichi_seg.recording import _manifest
     from taichi_seg.scenarios import resolve
 
-    for profile, k in (("reference", 6613.0), ("fast", 661.0)):
+    for profile, k in (("reference", 6613.0), ("fast", 661.3)):
         plan = resolve("c2", replicas=1, overrides={"numerics.profile": profile})
         params = plan.params()
         m = json.loads(json.dumps(_manifest(plan, params, "cpu", None, None)))
@@ -142,4 +145,4 @@ def test_sweep_pins_the_profiles_dt():
     fast = plan_sweep(SweepSpec("c2", axes=axes, seconds=10.0, overrides={"numerics.profile": "fast"}))
     assert fast.common["numerics.dt"] == pytest.approx(ts.load_params("c2", {"numerics.profile": "fast"}).dt)
     assert ref.common["numerics.dt"] == pytest.approx(ts.load_params("c2").dt)
-    assert fast.params[0].stiffness == 661.0
+    assert fast.params[0].stiffness == 661.3
