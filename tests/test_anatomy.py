@@ -6,6 +6,7 @@ step), that the anatomy is the same in every execution mode and survives get_sta
 and that the foot changes the slope where MODEL.md §6.1 says.
 """
 
+import json
 import math
 
 import numpy as np
@@ -206,3 +207,24 @@ def test_anatomy_misfit_and_growing_table(tmp_path):
     again = extend_table(tmp_path, "stage1", [{"id": "p1", "misfit": 0.4, "values": {}}])
     assert len(again) == 3  # re-evaluated in the same stage: replaced, not duplicated
     assert (tmp_path / "table.csv").read_text().count("\n") == 4
+
+
+# ---- anatomy in analyze and the report (MODEL.md §13) ---------------------------------------------
+def test_analyze_and_report_show_the_anatomy(tmp_path):
+    from taichi_seg.analysis.report import write_report
+    from taichi_seg.analysis.run import analyze_run
+    from taichi_seg.analysis.synthetic import synthetic_c2_run
+
+    path = synthetic_c2_run(tmp_path / "c2", dark_rate=0.01, every=10.0)
+    R = json.loads((path / "manifest.json").read_text())["replicas"]
+    lam = np.array([[6.0 * D, 3.0 * D]] * R)
+    rec = an.synthetic_record(np.full((R, 2), 4000), lam, edge=8 * D, crest_x=CREST, bin_width=BW,
+                              exposure=np.full((R, 2), 1000.0), seed=4)
+    np.savez(path / "anatomy.npz", **{k: np.asarray(v) for k, v in rec.items()})
+    result = analyze_run(path)
+    a = result["escape"]["groups"][0]["anatomy"]
+    assert a["kappa"] == pytest.approx(2.0, abs=0.35) and a["regime"] == "ceiling"
+    assert "fig_reach.png" in result["figures"]
+    text = write_report(tmp_path / "out", {"c2": path}).read_text()
+    section = text.split("## Escape anatomy")[1].split("##")[0]
+    assert "ceiling" in section and f"{a['kappa']:.3g}" in section

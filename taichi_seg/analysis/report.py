@@ -309,6 +309,35 @@ ROW_RUN = {"c1_early": "c1", "c1_late": "c1", "c2_b": "c2", "c2_c": "c2", "c2_de
            "light_curvature": "c2-light", "abl_sliding": "c2-no-sliding", "abl_rolling": "c2-no-rolling-friction"}
 
 
+def _anatomy_lines(sets, analyses) -> list[str]:
+    """The escape anatomy of every hill run (MODEL.md section 13): excursion rate, crossing
+    probability, tail length and kappa = ln P_d / ln P_l with its regime."""
+    rows = []
+    for (lab, _), an in zip(sets, analyses):
+        for key, result in an.items():
+            for g in (result.get("escape") or {}).get("groups", []):
+                a = g.get("anatomy")
+                if not a:
+                    continue
+                li, da = a["light"], a["dark"]
+
+                def f(x, fmt=".3g"):
+                    return "n/a" if x is None else format(x, fmt)
+
+                rows.append(f"| {lab} | {key} | {f(li['rate'])} / {f(da['rate'])} | {f(li['probability'])} / "
+                            f"{f(da['probability'])} | {f(li['tail_length_d'])} / {f(da['tail_length_d'])} | "
+                            f"{f(a['kappa'])} [{f(a['kappa_low'])}-{f(a['kappa_high'])}] | {f(a['climb_ratio'])} | "
+                            f"{a['regime']} |")
+    if not rows:
+        return []
+    return ["## Escape anatomy (MODEL.md section 13)", "",
+            "Per excursion out of the wall layer: rate f [1/s], crossing probability P, tail length lambda [d] "
+            "(light / dark), kappa = ln P_d / ln P_l [16-84 %] against the climb ratio a_d/a_l (thermal escape "
+            "gives kappa near it; the paper's outcome needs about 2). See docs/results/c2-mechanism/.", "",
+            "| parameters | run | f l / d | P l / d | lambda l / d | kappa | climb ratio | regime |",
+            "|---|---|---|---|---|---|---|---|", *rows, ""]
+
+
 def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mapping[str, str | Path] | None = None,
                  calibration: Mapping | None = None, notes=(), failures: Mapping[str, str] | None = None,
                  missing: Mapping[str, str] | None = None) -> Path:
@@ -401,6 +430,7 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
     else:
         lines += ["## Calibrated parameter set", "", "None given (`--calibrated FILE`); only the paper's "
                   "stated parameters were run.", ""]
+    lines += _anatomy_lines(sets, analyses)
     lines += ["## Protocol actually run", ""]
     for (lab, rs) in sets:
         lines += _protocol_lines(lab, rs, {}) + [""]
