@@ -23,3 +23,8 @@ class SimulationError(TaichiSegError, RuntimeError):
         self.replica = replica
         self.sphere = sphere
         self.time = time
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived. Handled like Ctrl-C (records flushed, run marked failed and resumable);
+    the CLI exits 143 (128 + SIGTERM) instead of 130."""

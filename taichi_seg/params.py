@@ -86,6 +86,10 @@ class SpeciesParams:
     def _validate(self, name: str) -> None:
         for key in ("mu_s", "mu_k", "mu_r"):
             _non_negative(getattr(self, key), f"species.{name}.{key}")
+        # static friction caps the rolling sphere, kinetic the sliding one: mu_s < mu_k would make
+        # sliding stick harder than rolling (MODEL.md 3.2), a typo rather than a model
+        _check(self.mu_s >= self.mu_k, f"species.{name}.mu_s",
+               f"must be >= species.{name}.mu_k (got mu_s = {self.mu_s!r} < mu_k = {self.mu_k!r})")
 
 
 @dataclass(frozen=True)
@@ -398,13 +402,37 @@ def _check_type(key: str, value: Any, default: Any, source: str) -> Any:
     if isinstance(default, float) or default is None:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{source}: {key} must be a number (got {value!r})")
-        return float(value)
+        return _float(value, key, source)
     if isinstance(default, str):
         # string-or-number fields ("auto" | seconds, "mean" | number, ...) and pure string fields
         if isinstance(value, bool) or not isinstance(value, (str, int, float)):
             raise ConfigError(f"{source}: {key} must be a string or a number (got {value!r})")
-        return float(value) if isinstance(value, int) else value
+        return _float(value, key, source) if isinstance(value, int) else value
     return value
+
+
+def _float(value, key: str, source: str) -> float:
+    try:
+        return float(value)
+    except OverflowError:
+        raise ConfigError(f"{source}: {key} is too large to be a number ({len(str(abs(value)))} digits)") from None
+
+
+#: TOML 1.0: integers are 64-bit; a longer one "must" be an error (tomllib accepts any length).
+_INT64 = 2**63
+
+
+def check_toml_integers(tree: Any, source: str, prefix: str = "") -> None:
+    """ConfigError naming the key of any integer outside the 64-bit range TOML allows."""
+    if isinstance(tree, Mapping):
+        for k, v in tree.items():
+            check_toml_integers(v, source, f"{prefix}{k}.")
+    elif isinstance(tree, list):
+        for i, v in enumerate(tree):
+            check_toml_integers(v, source, f"{prefix[:-1]}[{i}].")
+    elif isinstance(tree, int) and not isinstance(tree, bool) and not -_INT64 <= tree < _INT64:
+        raise ConfigError(f"{source}: {prefix[:-1] or 'value'} is an integer of {len(str(abs(tree)))} digits "
+                          f"(TOML integers are 64-bit)")
 
 
 def params_from_dict(tree: Mapping[str, Any], source: str = "<dict>") -> Params:
@@ -417,6 +445,9 @@ def params_from_dict(tree: Mapping[str, Any], source: str = "<dict>") -> Params:
             for sp, sraw in raw.items():
                 if sp not in SPECIES_NAMES:
                     raise ConfigError(f"{source}: unknown species '{sp}' (known: smooth, rough)")
+                if not isinstance(sraw, Mapping):
+                    raise ConfigError(f"{source}: species.{sp} must be a table with mu_s, mu_k, mu_r "
+                                      f"(got {sraw!r})")
                 base = dataclasses.asdict(getattr(Params(), sp))
                 unknown = set(sraw) - set(base)
                 if unknown:
@@ -450,13 +481,23 @@ def read_toml(path: Path) -> dict[str, Any]:
     """Parse a TOML file, turning I/O and syntax errors into :class:`ConfigError`."""
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            tree = tomllib.load(fh)
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}); TOML files must be UTF-8") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
+    check_toml_integers(tree, str(path))
+    return tree
+
+
+def _missing_keys(tree: Mapping[str, Any]) -> list[str]:
+    """Dotted keys of :class:`Params` that ``tree`` (the TOML layout) does not set."""
+    have = set(_flatten(tree))
+    return [k for k in flat_dict(Params()) if k not in have]
 
 
 def load_params(name_or_path: str | Path = "c1", overrides: Mapping[str, Any] | None = None) -> Params:
@@ -477,7 +518,16 @@ def load_params(name_or_path: str | Path = "c1", overrides: Mapping[str, Any] | 
             raise ConfigError(f"unknown config '{text}' (shipped: {', '.join(shipped_configs())}; "
                               f"or give a path to a .toml file)")
         path = config_path(text)
-    params = params_from_dict(read_toml(path), source=str(path))
+    tree = read_toml(path)
+    params = params_from_dict(tree, source=str(path))
+    missing = _missing_keys(tree)
+    if missing:
+        # no silent defaults: an empty or partial file would run the built-in values (a flat
+        # plate under a hill scenario) without a word
+        what = "sets no parameters" if len(missing) == len(flat_dict(params)) else \
+            f"does not set {', '.join(missing[:3])}" + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")
+        raise ConfigError(f"{path}: {what}; a parameter file must set every parameter "
+                          f"(taichi_seg/configs/c2.toml lists them all)")
     if overrides:
         params = params.with_overrides(overrides, source=str(path))
     return params
@@ -498,6 +548,7 @@ def parse_override(text: str) -> tuple[str, Any]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
+    check_toml_integers({key: value}, "--set")
     return key, value
 
 
