@@ -374,7 +374,7 @@ def resolve(scenario: Scenario | str | Path, *, variant: str | None = None, seco
             n_rough: int | None = None, groups: Sequence | None = None,
             overrides: Mapping[str, Any] | None = None, snapshot_times: Sequence[float] | None = None,
             snapshot_every: float | None = None, sample_every: float | None = None,
-            equilibration: float | None = None) -> RunPlan:
+            equilibration: float | None = None, force: bool = False) -> RunPlan:
     """Combine a scenario with the user's choices into a validated :class:`RunPlan`.
 
     Replica r gets seed ``seed + r`` (its initial velocities and species), so a replica's start
@@ -393,6 +393,8 @@ def resolve(scenario: Scenario | str | Path, *, variant: str | None = None, seco
         overrides: dotted parameter overrides (``{"drive.amplitude": 0.02}``), applied last.
         snapshot_times: replace the requested snapshot times [s].
         snapshot_every, sample_every, equilibration: replace the scenario's [s].
+        force: go past the soft limits of :mod:`taichi_seg.limits` (the cost is estimated, and
+            a run past a limit refused, before any list of replicas or events is built).
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     src = sc.source
@@ -440,9 +442,6 @@ def resolve(scenario: Scenario | str | Path, *, variant: str | None = None, seco
     if not base_groups:
         raise ConfigError(f"{src}: groups must not be empty")
 
-    reps = [g for g in base_groups for _ in range(replicas)]
-    labels = [g.label if grouped else {} for g in base_groups for _ in range(replicas)]
-
     def _interval_seconds(value, default, name):
         value = default if value is None else value
         if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0 or not math.isfinite(value):
@@ -457,6 +456,21 @@ def resolve(scenario: Scenario | str | Path, *, variant: str | None = None, seco
     times = sc.snapshot_times if snapshot_times is None else tuple(snapshot_times)
     times = tuple(sorted({float(t) for t in times if 0 <= t <= seconds}))
 
+    # the cost, from the inputs alone, before any per-replica list, lattice or schedule exists
+    from .. import limits
+
+    params = load_params(sc.config, all_overrides)  # raises ConfigError on a bad override, naming the key
+    n_slots = max(g.n_smooth + g.n_rough for g in base_groups)
+    cost = limits.estimate(params, replicas=float(min(len(base_groups) * replicas, 10**300)), n_slots=n_slots,
+                           seconds=float(seconds), equilibration=equilibration, sample_every=sample_every,
+                           snapshot_every=snapshot_every, n_snapshot_times=len(times),
+                           start_fraction=(sc.start_x[1] - sc.start_x[0]) * (sc.start_y[1] - sc.start_y[0]),
+                           spacing=1.01)
+    limits.check(cost, params, force=force, seconds=float(seconds))
+
+    reps = [g for g in base_groups for _ in range(replicas)]
+    labels = [g.label if grouped else {} for g in base_groups for _ in range(replicas)]
+
     plan = RunPlan(
         scenario=sc.name, variant=variant, config=sc.config, overrides=all_overrides,
         seconds=float(seconds), equilibration=equilibration, groups=tuple(reps),
@@ -465,7 +479,6 @@ def resolve(scenario: Scenario | str | Path, *, variant: str | None = None, seco
         spacing=sc.spacing, speed_rms=sc.speed_rms, snapshot_times=times,
         snapshot_every=snapshot_every, sample_every=sample_every,
     )
-    params = plan.params()  # raises ConfigError on a bad override, naming the key
     from .builders import lattice_sites  # local: builders import this module's types
 
     for g in set(plan.groups):

@@ -52,7 +52,7 @@ def cmd_sweep(args) -> int:
     spec = SweepSpec(args.scenario, axes=tuple(parse_axis(g) for g in args.grid), seeds=args.seeds, seed=args.seed,
                      seconds=args.seconds, sample_every=args.sample_every, equilibration=args.equilibration,
                      overrides=_overrides(args.set), n_smooth=args.n_smooth, n_rough=args.n_rough,
-                     max_replicas=args.max_replicas, arch=args.arch)
+                     max_replicas=args.max_replicas, arch=args.arch, force=args.force)
     out = args.out or Path("recordings") / "sweeps" / f"{Path(args.scenario).stem}-{_stamp()}"
     path = run_sweep(spec, out, _executor(args), command=["taichi-seg", *sys.argv[1:]],
                      figures=not args.no_figures)
@@ -130,6 +130,7 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--out", help="sweep folder (resumed if it holds the same sweep)")
     p.add_argument("--arch", default="cpu", help="cpu or cuda")
     p.add_argument("--no-figures", action="store_true", help="skip figures and report")
+    p.add_argument("--force", action="store_true", help="run even past the cost limits (taichi_seg/limits.py)")
     _add_execution(p)
     p.set_defaults(func=cmd_sweep)
 

@@ -65,6 +65,7 @@ class SweepSpec:
     max_replicas: int = 32
     arch: str = "cpu"
     mode: str = "auto"
+    force: bool = False  #: go past the soft limits of :mod:`taichi_seg.limits`
 
     def run_settings(self) -> dict:
         """What must match for a folder to be resumed (everything but the grid and batching)."""
@@ -103,14 +104,20 @@ class Plan:
 
 def plan_sweep(spec: SweepSpec) -> Plan:
     """Resolve and validate every point before anything runs (bad keys fail here)."""
+    from .. import limits, runtime
     from ..scenarios import resolve
 
     if spec.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1 (got {spec.seeds})")
+    runtime.check_arch(spec.arch)  # "tpu", or CUDA without a GPU: one line before any folder
+    n_grid = math.prod(len(a.values) for a in spec.axes) if spec.axes else 1
+    if not spec.force and n_grid + len(spec.points) > limits.MAX_SWEEP_POINTS:
+        raise ConfigError(f"the sweep has {n_grid + len(spec.points):.3g} points, past the limit of "
+                          f"{limits.MAX_SWEEP_POINTS}; pass --force to run it anyway (taichi_seg/limits.py)")
     def base_params(overrides):
         return resolve(spec.scenario, seconds=spec.seconds, replicas=1, seed=spec.seed, overrides=overrides,
                        n_smooth=spec.n_smooth, n_rough=spec.n_rough, sample_every=spec.sample_every,
-                       equilibration=spec.equilibration, snapshot_times=[]).params()
+                       equilibration=spec.equilibration, snapshot_times=[], force=spec.force).params()
 
     fixed = dict(spec.overrides)
     if GAMMA_KEY in fixed:  # --set drive.gamma=G: the amplitude that gives G at the fixed frequency
@@ -130,6 +137,7 @@ def plan_sweep(spec: SweepSpec) -> Plan:
         # one time step for every replica (MODEL.md 7: t_c / 50 of the stiffest-damped point)
         common["numerics.dt"] = float(min(p.dt for p in params))
         params = [p.with_overrides({"numerics.dt": common["numerics.dt"]}) for p in params]
+    _check_cost(spec, params, common["numerics.dt"] if "numerics.dt" in common else None)
     ids = [point_id(o) for o in overrides]
     seen = {}
     for i, pid in enumerate(ids):
@@ -138,6 +146,25 @@ def plan_sweep(spec: SweepSpec) -> Plan:
         seen[pid] = i
     axis_keys = [a.key for a in spec.axes] or sorted({k for v in values for k in v})
     return Plan(spec, overrides, values, ids, params, common, axis_keys)
+
+
+def _check_cost(spec: SweepSpec, params: list, dt) -> None:
+    """The whole sweep's sphere-steps and one batch's memory against :mod:`taichi_seg.limits`."""
+    from .. import limits
+    from ..scenarios import resolve
+
+    plan = resolve(spec.scenario, seconds=spec.seconds, replicas=1, seed=spec.seed, overrides=dict(spec.overrides),
+                   n_smooth=spec.n_smooth, n_rough=spec.n_rough, sample_every=spec.sample_every,
+                   equilibration=spec.equilibration, snapshot_times=[], force=True)
+    p = params[0]
+    replicas = float(len(params) * spec.seeds)
+    cost = limits.estimate(p, replicas=replicas, n_slots=plan.n_slots, seconds=spec.seconds,
+                           equilibration=plan.equilibration, sample_every=spec.sample_every, snapshot_every=0.0)
+    batch = limits.estimate(p, replicas=float(min(replicas, spec.max_replicas)), n_slots=plan.n_slots,
+                            seconds=spec.seconds, equilibration=plan.equilibration,
+                            sample_every=spec.sample_every, snapshot_every=0.0)
+    limits.check(batch, p, force=spec.force, seconds=spec.seconds)  # memory, steps: per batch
+    limits.check(limits.Cost(cost.steps, cost.sphere_steps, 1.0, 0.0, cost.dt), p, force=spec.force)
 
 
 class SweepFolder:
@@ -239,12 +266,24 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
                                  n_smooth=spec.n_smooth, n_rough=spec.n_rough, arch=spec.arch, mode=spec.mode))
     t0 = _time.perf_counter()
     failures = []
-    for k, (bi, result) in enumerate(executor.map(_batch.run_batch, tasks)):
-        _record(folder, plan, groups[bi], result)
-        if result["error"]:
-            failures.append(result["error"])
-        log(f"sweep: batch {k + 1}/{len(tasks)} ({len(groups[bi])} points, {len(groups[bi]) * spec.seeds} replicas) "
-            f"in {result['wall_seconds']:.1f} s" + (f"; FAILED: {result['error']}" if result["error"] else ""))
+    try:
+        for k, (bi, result) in enumerate(executor.map(_batch.run_batch, tasks)):
+            _record(folder, plan, groups[bi], result)
+            if result["error"]:
+                failures.append(result["error"])
+            log(f"sweep: batch {k + 1}/{len(tasks)} ({len(groups[bi])} points, {len(groups[bi]) * spec.seeds} "
+                f"replicas) in {result['wall_seconds']:.1f} s" + (f"; FAILED: {result['error']}" if result["error"] else ""))
+    except BaseException as exc:  # a worker's error, Ctrl-C, SIGTERM: sweep.json must not say "running"
+        reason = ("interrupted" if isinstance(exc, KeyboardInterrupt) else
+                  str(exc) if isinstance(exc, TaichiSegError) else f"internal error: {type(exc).__name__}: {exc}")
+        try:
+            manifest = json.loads((folder.path / "sweep.json").read_text())
+            manifest.update(status="failed", updated=_utc_now(),
+                            reason=f"{reason}; the finished points are kept: run the same sweep again to go on")
+            _write_json(folder.path / "sweep.json", manifest)
+        except Exception:  # noqa: BLE001 - the error being raised matters more
+            pass
+        raise
     log(f"sweep: ran {len(tasks)} batches in {_time.perf_counter() - t0:.1f} s wall")
     rows = write_table(folder, plan)
     if figures:

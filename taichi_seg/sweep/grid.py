@@ -29,6 +29,8 @@ from ..params import GRAVITY, PER_REPLICA_KEYS, Params, parse_override
 
 #: Pseudo-key: Gamma = A omega^2 / g, converted to drive.amplitude at the point's frequency.
 GAMMA_KEY = "drive.gamma"
+#: Hard cap of :func:`expand` (the soft one, ``limits.MAX_SWEEP_POINTS``, is checked with --force).
+MAX_POINTS_BUILT = 10_000_000
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,10 @@ def parse_axis(text: str) -> Axis:
             raise ConfigError(f"--grid '{text}': lo:hi:n needs two numbers and an integer") from None
         if n < 1 or not (math.isfinite(lo) and math.isfinite(hi)):
             raise ConfigError(f"--grid '{text}': n must be >= 1 and lo, hi finite")
+        from ..limits import MAX_AXIS_VALUES
+
+        if n > MAX_AXIS_VALUES:
+            raise ConfigError(f"--grid '{text}': {n} values, past the limit of {MAX_AXIS_VALUES} per axis")
         values = (lo,) if n == 1 else tuple(float(v) for v in np.linspace(lo, hi, n))
         return Axis(key, values)
     values = tuple(parse_override(f"{key}={item.strip()}")[1] for item in raw.split(",") if item.strip())
@@ -93,6 +99,9 @@ def expand(axes: Sequence[Axis]) -> list[dict[str, Any]]:
     keys = [a.key for a in axes]
     if len(set(keys)) != len(keys):
         raise ConfigError(f"--grid names a key twice ({', '.join(keys)})")
+    n = math.prod(len(a.values) for a in axes)
+    if n > MAX_POINTS_BUILT:
+        raise ConfigError(f"--grid gives {n:.3g} points, past the {MAX_POINTS_BUILT:.3g} that can be listed")
     return [dict(zip(keys, combo)) for combo in itertools.product(*(a.values for a in axes))]
 
 
