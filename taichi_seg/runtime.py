@@ -16,9 +16,10 @@ import os
 import sys
 from dataclasses import dataclass
 
-from .errors import TaichiSegError
+from .errors import ConfigError, TaichiSegError
 
 ARCHES = ("cpu", "cuda", "auto")
+CUDA_UNAVAILABLE = "CUDA was requested but Taichi could not start on a GPU here; use --arch cpu"
 
 
 @dataclass(frozen=True)
@@ -59,9 +60,18 @@ def _has_nvidia_device() -> bool:
 def resolve_arch(arch: str) -> str:
     """Map "auto" to "cuda" where a GPU is usable, else "cpu"; validate the name."""
     if arch not in ARCHES:
-        raise TaichiSegError(f"unknown arch '{arch}' (choose from {', '.join(ARCHES)})")
+        raise ConfigError(f"unknown arch '{arch}' (choose from {', '.join(ARCHES)})")
     if arch == "auto":
         return "cuda" if cuda_available() else "cpu"
+    return arch
+
+
+def check_arch(arch: str) -> str:
+    """:func:`resolve_arch`, and ConfigError now (before any folder exists) when "cuda" is asked
+    for where Taichi has no GPU."""
+    arch = resolve_arch(arch)
+    if arch == "cuda" and not cuda_available():
+        raise ConfigError(CUDA_UNAVAILABLE)
     return arch
 
 
@@ -77,16 +87,25 @@ def ensure(arch: str = "cpu", precision: str = "f64", threads: int | None = None
         The configuration in force.
 
     Raises:
-        TaichiSegError: CUDA was asked for but Taichi could not start on it.
+        ConfigError: CUDA was asked for but Taichi could not start on it. Where no GPU is seen at
+            all this is known before the runtime in force is touched, so Simulations built on
+            it keep working; after a reset they raise "belongs to an earlier Taichi runtime".
     """
     global _current, _generation
     arch = resolve_arch(arch)
     want = RuntimeConfig(arch, precision, threads)
     if _current == want:
         return _current
+    if arch == "cuda" and not cuda_available():
+        # refuse before ti.reset(): the runtime in force (and every Simulation on it) stays alive
+        raise ConfigError(CUDA_UNAVAILABLE)
     ti = _taichi()
     if _current is not None:
         ti.reset()
+        # every field of the old runtime is gone from here on, whatever happens next: objects
+        # built on it must say so (Simulation._check_alive), not touch freed memory
+        _current = None
+        _generation += 1
     kwargs = dict(
         arch=ti.cuda if arch == "cuda" else ti.cpu,
         default_fp=ti.f64 if precision == "f64" else ti.f32,
@@ -107,7 +126,8 @@ def ensure(arch: str = "cpu", precision: str = "f64", threads: int | None = None
     if arch == "cuda" and got != ti.cuda:
         ti.reset()
         _current = None
-        raise TaichiSegError("CUDA was requested but Taichi could not start on a GPU here; use --arch cpu")
+        _generation += 1
+        raise ConfigError(CUDA_UNAVAILABLE)
     _current = want
     _generation += 1
     return _current
