@@ -36,7 +36,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from . import runtime
+from . import limits, runtime
 from .errors import ConfigError, SimulationError, TaichiSegError
 from .params import GRAVITY, Params, check_replica_compatible
 from .snapshot import DISSIPATION_CHANNELS, Snapshot
@@ -56,6 +56,14 @@ _N_BOOKS = 8
 
 # Error codes set by the kernels (first error per replica wins).
 _E_NAN, _E_OVERLAP, _E_CELL, _E_NEIGHBOUR, _E_OUTSIDE = 1, 2, 3, 4, 5
+
+#: Fields of :meth:`Simulation.get_state`, and every key a state dict must hold.
+_STATE_FIELDS = ("x", "v", "w", "rolling", "species", "active", "books", "nbr", "nbr_count", "x_ref",
+                 "need_rebuild", "rp_mu", "rp_drive", "rp_gamma", "rp_nu", "rp_slope")
+STATE_KEYS = _STATE_FIELDS + ("step_count", "initial_energy", "shape")
+#: numerics.dt coarser than collision_time / this is a plausible cause of a guard error
+#: (the default is collision_time / 50, MODEL.md section 7).
+_COARSE_DT = 20.0
 
 
 @ti.data_oriented
@@ -100,6 +108,7 @@ class Simulation:
         self.replica_params = replica_params
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
+        limits.check_engine(params, self.R, self.N)  # before Taichi allocates (or dumps its stack)
 
         cfg = runtime.ensure(arch, params.numerics.precision, threads)
         self.arch = cfg.arch
@@ -268,11 +277,18 @@ class Simulation:
 
         Omitted arrays keep their values. ``rolling`` (R,N) bool sets the substrate-contact state
         (default False: the first step decides with the kinetic cap). Neighbour lists are rebuilt.
+        A new state clears the stability guard's last error, so the run can go on from it.
+
+        Raises:
+            ConfigError: bad shape, NaN, or two active spheres of a replica at exactly the same
+                position (no contact law acts between them: they would move as one, unseen).
         """
         self._check_alive()
         dtype = np.float64 if self.params.numerics.precision == "f64" else np.float32
         if position is not None:
-            self.x.from_numpy(self._check_shape("position", position, 2).astype(dtype))
+            pos = self._check_shape("position", position, 2).astype(dtype)
+            self._check_coincident(pos)
+            self.x.from_numpy(pos)
             self._positions_set = True
             self._invalidate_lists()
         if velocity is not None:
@@ -284,6 +300,27 @@ class Simulation:
             if rolling.shape != (self.R, self.N):
                 raise ConfigError(f"rolling must have shape {(self.R, self.N)} (got {rolling.shape})")
             self.rolling.from_numpy(rolling.astype(np.int32))
+        self._clear_error()
+
+    def _clear_error(self) -> None:
+        """Forget the guard's last error (a new state was given)."""
+        self.err.fill(0)
+        self.err_step.fill(0)
+
+    def _check_coincident(self, pos: np.ndarray) -> None:
+        active = self.active.to_numpy().astype(bool)
+        for r in range(self.R):
+            idx = np.flatnonzero(active[r])
+            if len(idx) < 2:
+                continue
+            p = pos[r, idx]
+            order = np.lexsort((p[:, 1], p[:, 0]))
+            same = np.flatnonzero(np.all(p[order[1:]] == p[order[:-1]], axis=1))
+            if len(same):
+                i, j = sorted((int(idx[order[same[0]]]), int(idx[order[same[0] + 1]])))
+                raise ConfigError(f"spheres {i} and {j} of replica {r} are at the same position "
+                                  f"({p[order[same[0]], 0]:.6g}, {p[order[same[0]], 1]:.6g}) m; no contact "
+                                  f"force acts between coincident centres: move one of them")
 
     @property
     def time(self) -> float:
@@ -312,9 +349,7 @@ class Simulation:
     def get_state(self) -> dict[str, np.ndarray]:
         """Everything needed to continue the run bit-identically (for checkpoints), as numpy."""
         self._check_alive()
-        names = ("x", "v", "w", "rolling", "species", "active", "books", "nbr", "nbr_count", "x_ref",
-                 "need_rebuild", "rp_mu", "rp_drive", "rp_gamma", "rp_nu", "rp_slope")
-        out = {name: getattr(self, name).to_numpy() for name in names}
+        out = {name: getattr(self, name).to_numpy() for name in _STATE_FIELDS}
         out["step_count"] = np.asarray(self.step_count, dtype=np.int64)
         out["initial_energy"] = np.asarray(self._initial_energy, dtype=np.float64)
         out["shape"] = np.asarray([self.R, self.N, self.nbr_cap], dtype=np.int64)
@@ -323,17 +358,20 @@ class Simulation:
     def load_state(self, state: dict) -> None:
         """Restore a :meth:`get_state` dict (same R, N and capacities)."""
         self._check_alive()
+        missing = [k for k in STATE_KEYS if k not in state]
+        if missing:
+            raise ConfigError(f"state lacks {', '.join(missing)}")
         shape = tuple(int(s) for s in np.asarray(state["shape"]))
         if shape != (self.R, self.N, self.nbr_cap):
             raise ConfigError(f"state is for (R, N, slots) = {shape}, this simulation has "
                               f"{(self.R, self.N, self.nbr_cap)}")
-        for name in ("x", "v", "w", "rolling", "species", "active", "books", "nbr", "nbr_count", "x_ref",
-                     "need_rebuild", "rp_mu", "rp_drive", "rp_gamma", "rp_nu", "rp_slope"):
+        for name in _STATE_FIELDS:
             field = getattr(self, name)
             field.from_numpy(np.asarray(state[name]).astype(field.to_numpy().dtype, copy=False))
         self.step_count = int(state["step_count"])
         self._positions_set = True
         self._initial_energy = np.asarray(state["initial_energy"], dtype=np.float64)
+        self._clear_error()
 
     def snapshot(self) -> Snapshot:
         """Numpy copies of the state and energy books now (see :class:`Snapshot`)."""
@@ -774,7 +812,12 @@ class Simulation:
         value = float(self.err_value.to_numpy()[r])
         t = step * self.dt
         where = f"replica {r}, sphere {sphere}, t = {t:.6g} s (step {step})"
-        hint = f"; try a smaller numerics.dt (now {self.dt:.3g} s)"
+        per_contact = self.params.collision_time / self.dt
+        if per_contact < _COARSE_DT:
+            hint = f"; try a smaller numerics.dt (now {self.dt:.3g} s, collision_time / {per_contact:.3g})"
+        else:  # dt resolves a contact well: the cause is elsewhere
+            hint = (f"; numerics.dt = {self.dt:.3g} s already resolves a contact ({per_contact:.3g} steps), so "
+                    f"look at the state given (overlapping or too fast spheres) or the parameters")
         if code == _E_OVERLAP:
             msg = (f"overlap {value / self.d:.3g} d exceeds numerics.max_overlap = "
                    f"{self.max_overlap / self.d:.3g} d at {where}{hint}")

@@ -31,7 +31,8 @@ def contact_force(r_ij, v_ij, wz_sum, reach, lever, k, gamma, m_bar, nu):
     Returns:
         vec6 ``(F_x, F_y, tau_z, P_normal, P_tangential, delta)``: force on i [N], torque on each
         partner [N m], dissipated power of the dashpot and of the tangential force [W] (both >= 0),
-        and the overlap [m] (0 when apart).
+        and the overlap [m] (0 when apart). Coincident centres (``r_ij = 0``) have no normal,
+        so no force; their overlap is the full ``reach``, which the engine's overlap guard stops.
     """
     dist2 = r_ij.dot(r_ij)
     out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -51,4 +52,6 @@ def contact_force(r_ij, v_ij, wz_sum, reach, lever, k, gamma, m_bar, nu):
             f_t = f_cap
         force = f_n * n + f_t * s
         out = ti.Vector([force[0], force[1], -lever * f_t, gamma * m_bar * v_n * v_n, -f_t * v_t, delta])
+    elif dist2 == 0.0:
+        out[5] = reach
     return out
