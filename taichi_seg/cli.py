@@ -3,17 +3,20 @@
 Subcommands live in the modules of :data:`COMMAND_MODULES`; each module exposes
 ``add_subcommands(subparsers)`` and gives every parser it adds ``func=callable(args) -> int``.
 Errors that are the user's (``TaichiSegError``, bad files) print one line on stderr and exit 2;
-``--debug`` shows the traceback instead.
+``--debug`` shows the traceback instead. Ctrl-C exits 130 and SIGTERM 143 (128 + the signal), each
+with one line; running out of memory is one line too.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 from typing import Sequence
 
-from .errors import TaichiSegError
+from .errors import TaichiSegError, Terminated
 
 #: Modules that contribute subcommands, in the order they appear in ``--help``.
 COMMAND_MODULES = (
@@ -53,11 +56,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    old = _install_sigterm()
     try:
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, Terminated):
+            print("taichi-seg: terminated (SIGTERM)", file=sys.stderr)
+            return 143
         print("taichi-seg: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:
+        if args.debug:
+            raise
+        print("taichi-seg: error: out of memory (a smaller box, fewer spheres or replicas, or smaller "
+              "numerics capacities?)", file=sys.stderr)
+        return 2
     except (TaichiSegError, OSError) as exc:
         if args.debug:
             raise
@@ -69,6 +82,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"taichi-seg: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
               file=sys.stderr)
         return 1
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+def _install_sigterm():
+    """SIGTERM becomes :class:`~taichi_seg.errors.Terminated` (a KeyboardInterrupt) in every command."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_terminated)
 
 
 if __name__ == "__main__":  # pragma: no cover

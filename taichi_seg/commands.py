@@ -52,7 +52,7 @@ def cmd_run(args) -> int:
         out=args.out, arch=args.arch, threads=args.threads, snapshot_times=_times(args.snapshot_times),
         snapshot_every=args.snapshot_every, sample_every=args.sample_every, equilibration=args.equilibration,
         checkpoint_every=args.checkpoint_every, progress=progress_wanted(args.quiet), movie=args.movie,
-        command=["taichi-seg", *sys.argv[1:]],
+        command=["taichi-seg", *sys.argv[1:]], force=args.force,
     )
     print(path)
     return 0
@@ -62,7 +62,7 @@ def cmd_resume(args) -> int:
     from .recording import progress_wanted, resume_run
 
     print(resume_run(args.folder, checkpoint_every=args.checkpoint_every, progress=progress_wanted(args.quiet),
-                     movie=args.movie))
+                     movie=args.movie, force=args.force))
     return 0
 
 
@@ -108,6 +108,8 @@ def add_subcommands(subparsers) -> None:
                    help="wall seconds between checkpoints (default 60; 0: only at the end)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--movie", action="store_true", help="render a movie of the frames (taichi_seg.render)")
+    p.add_argument("--force", action="store_true",
+                   help="run even past the cost limits (steps, replicas, memory; taichi_seg/limits.py)")
     p.set_defaults(func=cmd_run)
 
     p = subparsers.add_parser("resume", help="continue a killed or interrupted run from its latest checkpoint")
@@ -115,6 +117,8 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--checkpoint-every", type=float, help="wall seconds between checkpoints (default 60)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--movie", action="store_true", help="render a movie of the remaining frames")
+    p.add_argument("--force", action="store_true",
+                   help="take over a lock that cannot be checked (another host); a stale lock here is taken anyway")
     p.set_defaults(func=cmd_resume)
 
     p = subparsers.add_parser("list", help="shipped scenarios and their variants")

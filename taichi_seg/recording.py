@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import bisect
 import csv
+import errno
 import io
 import json
 import math
@@ -30,6 +31,7 @@ import os
 import platform
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -42,7 +44,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from . import __version__, runtime
-from .errors import ConfigError, SimulationError, TaichiSegError
+from .errors import ConfigError, SimulationError, TaichiSegError, Terminated
 from .params import Params, flat_dict, params_from_dict
 from .scenarios import RunPlan, resolve
 from .snapshot import DISSIPATION_CHANNELS, Snapshot
@@ -54,14 +56,27 @@ CHECKPOINTS = "checkpoints"
 TIMESERIES_COLUMNS = ("time", "replica", "n_left_smooth", "n_left_rough", "kinetic", "elastic", "work_drive",
                       "work_gravity") + tuple(f"diss_{c}" for c in DISSIPATION_CHANNELS)
 SNAPSHOT_FIELDS = ("position", "velocity", "angular_velocity", "species", "active", "rolling")
+LOCK = "run.lock"
 #: Checkpoints kept in ``checkpoints/`` (the newest ones; older ones are deleted after a write).
 KEEP_CHECKPOINTS = 2
 DEFAULT_BASE = Path("recordings")
+#: Wall seconds between heartbeats (``manifest.json`` "heartbeat") while a run goes.
+HEARTBEAT_EVERY = 30.0
+_CHECKPOINT_META = ("step", "time", "n_rows", "n_snapshots")
+
+
+def notice(message: str) -> None:
+    """One line on stderr about something a run did on its own (a fallback, a takeover)."""
+    print(f"taichi-seg: note: {message}", file=sys.stderr, flush=True)
 
 
 # ---- atomic files ---------------------------------------------------------------------------------
 def _atomic_write(path: Path, write) -> None:
-    """Write via ``write(fh)`` to ``path.tmp``, fsync, and rename over ``path``."""
+    """Write via ``write(fh)`` to ``path.tmp``, fsync, and rename over ``path``.
+
+    An OSError (a full disk, an I/O error) becomes one TaichiSegError naming ``path``; the old
+    file is left as it was.
+    """
     tmp = path.with_name(path.name + ".tmp")
     try:
         with open(tmp, "wb") as fh:
@@ -69,9 +84,19 @@ def _atomic_write(path: Path, write) -> None:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        raise TaichiSegError(f"cannot write {path}: {_os_reason(exc)}") from None
     finally:
-        if tmp.exists():
-            tmp.unlink()
+        try:
+            if tmp.exists():
+                tmp.unlink()
+        except OSError:
+            pass
+
+
+def _os_reason(exc: OSError) -> str:
+    name = errno.errorcode.get(exc.errno or 0)
+    return f"{exc.strerror or exc}" + (f" ({name})" if name else "")
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -121,6 +146,149 @@ def _replica_diffs(params: Params, replica_params: Sequence[Params] | None, n: i
     return [{k: v for k, v in flat_dict(p).items() if base.get(k) != v} for p in replica_params]
 
 
+# ---- the lock -------------------------------------------------------------------------------------
+def _proc_start(pid: int) -> str | None:
+    """Start time of process ``pid`` (Linux /proc, clock ticks), to tell a reused PID apart."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            return fh.read().rsplit(b")", 1)[1].split()[19].decode()
+    except (OSError, IndexError):
+        return None
+
+
+def _pid_alive(pid: int, start: str | None) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass
+    except OSError:
+        return False
+    return start is None or _proc_start(pid) in (None, start)
+
+
+def _ago(stamp: str | None) -> str:
+    if not stamp:
+        return "never"
+    try:
+        then = datetime.strptime(stamp, "%Y-%m-%dT%H:%M:%SZ").replace(tzinfo=timezone.utc)
+    except ValueError:
+        return "unknown"
+    secs = max(0.0, (datetime.now(timezone.utc) - then).total_seconds())
+    if secs < 120:
+        return f"{secs:.0f} s ago"
+    if secs < 7200:
+        return f"{secs / 60:.0f} min ago"
+    return f"{secs / 3600:.1f} h ago"
+
+
+class RunLock:
+    """``run.lock`` in a run folder: who writes it (PID, host, since when), held for a session.
+
+    The file is held with ``flock`` for the whole session, so two processes on one machine can
+    never both write a folder (a second ``resume`` stops with one line), and the kernel drops the
+    lock when its holder dies, however it dies. The file itself stays after a kill -9: it is then
+    stale, and the next ``resume`` on the same machine takes it over (with a note). A lock from
+    another host cannot be checked from here: ``resume --force`` takes it over.
+    """
+
+    def __init__(self, path: Path, fd: int, info: dict):
+        self.path, self.fd, self.info = path, fd, info
+
+    @staticmethod
+    def read(folder: Path) -> dict | None:
+        """The lock's contents (``{"pid", "host", "since", "start"}``), or None when unlocked."""
+        try:
+            text = (Path(folder) / LOCK).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            return None
+        try:
+            info = json.loads(text)
+        except ValueError:
+            return {}
+        return info if isinstance(info, dict) else {}
+
+    @staticmethod
+    def state(folder: Path) -> tuple[str, dict | None]:
+        """("none" | "running" | "stale" | "elsewhere", lock contents) as seen from here."""
+        info = RunLock.read(folder)
+        if info is None:
+            return "none", None
+        pid, host = info.get("pid"), info.get("host")
+        if not isinstance(pid, int):
+            return "stale", info
+        if host != socket.gethostname():
+            return "elsewhere", info
+        return ("running" if _pid_alive(pid, info.get("start")) else "stale"), info
+
+    @classmethod
+    def acquire(cls, folder: Path, force: bool = False) -> "RunLock":
+        """Hold ``folder/run.lock`` for this process; TaichiSegError (one line) if another holds it."""
+        import fcntl
+
+        folder = Path(folder)
+        path = folder / LOCK
+        host = socket.gethostname()
+        for _ in range(5):
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise TaichiSegError(f"cannot lock {path}: {_os_reason(exc)}") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                old = cls.read(folder) or {}
+                raise TaichiSegError(
+                    f"{folder} is in use: pid {old.get('pid', '?')} on {old.get('host', '?')} holds {LOCK} "
+                    f"(since {old.get('since', '?')}); wait for it to end or stop it first") from None
+            except OSError:
+                pass  # a file system without flock: the PID check below is all there is
+            try:
+                same = os.fstat(fd).st_ino == os.stat(path).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:  # released and removed between our open and our flock: try again
+                os.close(fd)
+                continue
+            old = cls.read(folder)
+            if old:
+                pid = old.get("pid")
+                if old.get("host") != host and not force:
+                    os.close(fd)
+                    raise TaichiSegError(
+                        f"{folder} is locked by pid {pid} on host {old.get('host')} (since {old.get('since')}), "
+                        f"which cannot be checked from here; if that process is gone: taichi-seg resume --force {folder}")
+                if old.get("host") == host and isinstance(pid, int) and pid != os.getpid() \
+                        and _pid_alive(pid, old.get("start")) and not force:
+                    os.close(fd)  # no flock here, but the PID is alive: refuse rather than race
+                    raise TaichiSegError(f"{folder} is in use by pid {pid} (alive); wait for it to end, or "
+                                         f"if it is not a taichi-seg run: taichi-seg resume --force {folder}")
+                notice(f"taking over the stale lock of {folder} (pid {pid} on {old.get('host')}, since "
+                       f"{old.get('since')}: the process is gone)" if old.get("host") == host else
+                       f"--force: taking over the lock of {folder} from pid {pid} on {old.get('host')}")
+            info = {"pid": os.getpid(), "host": host, "since": _utc_now(), "start": _proc_start(os.getpid())}
+            data = (json.dumps(info) + "\n").encode()
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, data, 0)
+            os.fsync(fd)
+            return cls(path, fd, info)
+        raise TaichiSegError(f"cannot lock {path}: it keeps changing (another process?)")
+
+    def release(self) -> None:
+        """Remove the lock file and let go (at the end of a session, whatever the outcome)."""
+        if self.fd is None:
+            return
+        try:
+            if os.stat(self.path).st_ino == os.fstat(self.fd).st_ino:
+                os.unlink(self.path)
+        except OSError:
+            pass
+        os.close(self.fd)
+        self.fd = None
+
+
 # ---- the run folder -------------------------------------------------------------------------------
 class RunFolder:
     """One run folder on disk: its manifest and the atomic writers of its records."""
@@ -129,9 +297,21 @@ class RunFolder:
         self.path = Path(path)
         self.manifest = manifest
         self.created = False  #: made by :meth:`create` (not an existing empty folder)
+        self.lock: RunLock | None = None
+
+    def acquire(self, force: bool = False) -> None:
+        """Hold the folder's :class:`RunLock` (and record it in the manifest) until :meth:`release`."""
+        self.lock = RunLock.acquire(self.path, force=force)
+        self.manifest["lock"] = {k: self.lock.info[k] for k in ("pid", "host", "since")}
+
+    def release(self) -> None:
+        if self.lock is not None:
+            self.lock.release()
+            self.lock = None
 
     def remove(self) -> None:
         """Delete what :meth:`create` made (for inputs found bad only once the engine saw them)."""
+        self.release()
         if self.created:
             shutil.rmtree(self.path, ignore_errors=True)
         else:
@@ -194,6 +374,8 @@ class RunFolder:
     # writers
     def write_manifest(self, **changes) -> None:
         self.manifest.update(changes)
+        if self.lock is not None:
+            self.manifest["heartbeat"] = _utc_now()
         atomic_write_text(self.path / MANIFEST, json.dumps(self.manifest, indent=2, allow_nan=False) + "\n")
 
     def write_timeseries(self, rows: Iterable[Sequence]) -> None:
@@ -228,43 +410,94 @@ class RunFolder:
         folder = self.path / CHECKPOINTS
         return sorted(folder.glob("ckpt-*.npz")) if folder.is_dir() else []
 
-    def latest_checkpoint(self) -> tuple[dict, dict] | None:
+    @staticmethod
+    def read_checkpoint(path: Path, required: Sequence[str] = ()) -> tuple[dict, dict]:
+        """(engine state, meta) of one checkpoint; TaichiSegError saying what is wrong with it
+        (truncated, bit-flipped, empty, an array or a meta key missing)."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                meta = json.loads(str(z["meta"]))
+                state = {k[6:]: z[k] for k in z.files if k.startswith("state.")}
+        except Exception as exc:  # noqa: BLE001 - zip, zlib, npy and JSON errors alike: damaged
+            raise TaichiSegError(f"{path.name} is damaged ({type(exc).__name__}: {exc})") from None
+        missing = [k for k in _CHECKPOINT_META if not isinstance(meta, dict) or k not in meta]
+        missing += [f"state.{k}" for k in required if k not in state]
+        if missing:
+            raise TaichiSegError(f"{path.name} is incomplete (no {', '.join(missing)})")
+        return state, meta
+
+    def latest_checkpoint(self, required: Sequence[str] = ()) -> tuple[dict, dict] | None:
         """(engine state, meta) of the newest readable checkpoint, or None."""
         for path in reversed(self.checkpoints()):
             try:
-                with np.load(path, allow_pickle=False) as z:
-                    meta = json.loads(str(z["meta"]))
-                    state = {k[6:]: z[k] for k in z.files if k.startswith("state.")}
-                return state, meta
-            except (OSError, ValueError, KeyError):
+                return self.read_checkpoint(path, required)
+            except TaichiSegError:
                 continue  # unreadable: fall back to the one before
         return None
 
     def read_timeseries(self) -> list[list]:
-        """Rows of ``timeseries.csv`` with numbers parsed (replica and counts as int)."""
+        """Rows of ``timeseries.csv`` with numbers parsed (replica and counts as int).
+
+        Raises:
+            TaichiSegError: the file is not a timeseries (names the file and the line).
+        """
         path = self.path / TIMESERIES
         if not path.exists():
             return []
-        with open(path, newline="", encoding="utf-8") as fh:
-            reader = csv.reader(fh)
-            header = next(reader, None)
-            if tuple(header or ()) != TIMESERIES_COLUMNS:
-                raise TaichiSegError(f"{path}: unexpected header")
-            return [[float(r[0]), int(r[1]), int(r[2]), int(r[3]), *map(float, r[4:])] for r in reader]
+        rows, width = [], len(TIMESERIES_COLUMNS)
+        try:
+            with open(path, newline="", encoding="utf-8") as fh:
+                reader = csv.reader(fh)
+                header = next(reader, None)
+                if tuple(header or ()) != TIMESERIES_COLUMNS:
+                    raise TaichiSegError(f"{path}: unexpected header (not a taichi-seg timeseries)")
+                for r in reader:
+                    try:
+                        if len(r) != width:
+                            raise ValueError(f"{len(r)} fields, not {width}")
+                        rows.append([float(r[0]), int(r[1]), int(r[2]), int(r[3]), *map(float, r[4:])])
+                    except ValueError as exc:
+                        raise TaichiSegError(f"{path}: line {reader.line_num}: bad row ({exc})") from None
+        except UnicodeDecodeError as exc:
+            raise TaichiSegError(f"{path}: not text (byte {exc.start} is not UTF-8): damaged?") from None
+        except csv.Error as exc:
+            raise TaichiSegError(f"{path}: unreadable ({exc})") from None
+        except OSError as exc:
+            raise TaichiSegError(f"{path}: cannot read: {_os_reason(exc)}") from None
+        return rows
 
     def read_snapshots(self) -> list[dict]:
+        """Entries of ``snapshots.npz``; TaichiSegError (naming the file) if it is damaged."""
         path = self.path / SNAPSHOTS
         if not path.exists():
             return []
+        arrays = read_npz(path, ("time", "step", *SNAPSHOT_FIELDS))
+        n = len(arrays["time"])
+        if any(len(arrays[k]) != n for k in ("step", *SNAPSHOT_FIELDS)):
+            raise TaichiSegError(f"{path}: damaged (arrays of different lengths)")
+        return [{"time": float(arrays["time"][i]), "step": int(arrays["step"][i]),
+                 **{name: arrays[name][i] for name in SNAPSHOT_FIELDS}} for i in range(n)]
+
+
+def read_npz(path: Path, require: Sequence[str] = ()) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` file; TaichiSegError naming the file when it is damaged
+    (truncated, bit-flipped, empty, not a zip) or lacks an array of ``require``."""
+    try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-        return [{"time": float(arrays["time"][i]), "step": int(arrays["step"][i]),
-                 **{name: arrays[name][i] for name in SNAPSHOT_FIELDS}} for i in range(len(arrays["time"]))]
+    except Exception as exc:  # noqa: BLE001 - zip, zlib and npy errors alike: the file is damaged
+        raise TaichiSegError(f"{path}: unreadable, damaged? ({type(exc).__name__}: {exc})") from None
+    for key in require:
+        if key not in arrays:
+            raise TaichiSegError(f"{path}: missing array '{key}'")
+    return arrays
 
 
 # ---- what is recorded ----------------------------------------------------------------------------
-def load_run(run_dir):
-    """(params, replica_params or None, npz arrays dict) of a run folder (docs/CONTRACT.md)."""
+def load_run(run_dir, require: Sequence[str] = ("time", "position", "species")):
+    """(params, replica_params or None, npz arrays dict) of a run folder (docs/CONTRACT.md).
+
+    ``require``: the arrays of ``snapshots.npz`` the caller needs (one-line error if absent)."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise TaichiSegError(f"{run_dir}: not a run folder")
@@ -274,19 +507,12 @@ def load_run(run_dir):
     if not snap_path.exists():
         raise TaichiSegError(f"{run_dir}: no {SNAPSHOTS} yet (is this a run folder? has it recorded a snapshot?)")
     try:
-        manifest = json.loads(manifest_path.read_text())
+        manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
         params = params_from_dict(manifest["params"], str(manifest_path))
-    except (ValueError, KeyError) as exc:
+    except (ValueError, KeyError, TypeError) as exc:
         raise TaichiSegError(f"{manifest_path}: unreadable manifest ({exc})") from None
     replica_params = [params.with_overrides(d) if d else params for d in manifest.get("replica_params") or []]
-    try:
-        with np.load(snap_path) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
-        raise TaichiSegError(f"{snap_path}: unreadable ({exc})") from None
-    for key in ("time", "position", "species"):
-        if key not in arrays:
-            raise TaichiSegError(f"{snap_path}: missing array '{key}'")
+    arrays = read_npz(snap_path, require)
     return params, replica_params or None, arrays
 
 
@@ -404,13 +630,48 @@ def movie_observer_factory():
 
 
 # ---- running --------------------------------------------------------------------------------------
-class _Terminated(Exception):
-    """SIGTERM arrived; handled like Ctrl-C (records flushed, run marked failed, resumable)."""
+class _Signals:
+    """Ctrl-C and SIGTERM while a run goes: raised at once *and* remembered.
+
+    Code that catches every exception (Taichi's import and kernel decoration have bare
+    ``except:`` clauses) can swallow the KeyboardInterrupt a signal raises; the run then checks
+    :meth:`check` after its start-up and after every event, so an interrupt is never lost.
+    Main thread only (elsewhere Python delivers no signals).
+    """
+
+    def __init__(self):
+        self.pending: type | None = None
+        self._old: dict = {}
+
+    def __enter__(self) -> "_Signals":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def _handler(self, signum, frame):
+        exc = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+        if self.pending is None:
+            self.pending = exc
+        raise exc()
+
+    def check(self) -> None:
+        if self.pending is not None:
+            raise self.pending()
+
+    def __exit__(self, *exc) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old if old is not None else signal.SIG_DFL)
 
 
 @dataclass
 class _Session:
-    """The mutable part of one run while it goes: the Simulation, the records, the clocks."""
+    """The mutable part of one run while it goes: the Simulation, the records, the clocks.
+
+    ``found_rows`` / ``found_snaps`` are the records a resume found on disk (possibly beyond its
+    checkpoint): until the session has made as many again, :meth:`flush` writes them after its
+    own, so a resume never shortens the records, whenever it stops.
+    """
 
     folder: RunFolder
     plan: RunPlan
@@ -419,28 +680,52 @@ class _Session:
     schedule: Schedule
     rows: list = field(default_factory=list)
     snaps: list = field(default_factory=list)
+    found_rows: list = field(default_factory=list)
+    found_snaps: list = field(default_factory=list)
     wall_before: float = 0.0  #: wall seconds of earlier sessions of this run
     checkpoint_every: float = 60.0
     progress: bool = False
     movie: Any = None
+    signals: _Signals = field(default_factory=_Signals)
+    ckpt: Any = None  #: (state, meta) a resume starts from, or None
+    dirty: bool = False  #: records made since the last flush
     started: float = field(default_factory=_time.perf_counter)
     last_checkpoint: float = field(default_factory=_time.perf_counter)
+    last_heartbeat: float = field(default_factory=_time.perf_counter)
 
     def wall(self) -> float:
         return self.wall_before + (_time.perf_counter() - self.started)
 
     def flush(self) -> None:
-        self.folder.write_timeseries(self.rows)
-        self.folder.write_snapshots(self.snaps)
+        if not self.dirty:
+            return
+        self.folder.write_timeseries(self.rows + self.found_rows[len(self.rows):])
+        self.folder.write_snapshots(self.snaps + self.found_snaps[len(self.snaps):])
+        self.dirty = False
 
     def checkpoint(self) -> None:
+        self.dirty = True
         self.flush()
         meta = {"step": int(self.sim.step_count), "time": float(self.sim.time), "n_rows": len(self.rows),
                 "n_snapshots": len(self.snaps), "wall_seconds": self.wall()}
         path = self.folder.write_checkpoint(self.sim.get_state(), meta)
         self.folder.write_manifest(checkpoint=f"{CHECKPOINTS}/{path.name}", progress_time=float(self.sim.time),
                                    wall_seconds=self.wall())
-        self.last_checkpoint = _time.perf_counter()
+        self.last_checkpoint = self.last_heartbeat = _time.perf_counter()
+
+    def heartbeat(self) -> None:
+        if _time.perf_counter() - self.last_heartbeat >= HEARTBEAT_EVERY:
+            self.folder.write_manifest(wall_seconds=self.wall())
+            self.last_heartbeat = _time.perf_counter()
+
+    def _agree(self, mine: list, found: list, start: int, same) -> list:
+        """Drop the records found on disk from the first one the session made differently."""
+        for k in range(start, min(len(mine), len(found))):
+            if not same(mine[k], found[k]):
+                notice(f"{self.folder.path}: records made again from the checkpoint differ from those on disk "
+                       f"from entry {k} on (another machine or build?); keeping the new ones")
+                return []
+        return found
 
     def record(self, step: int) -> Snapshot | None:
         s = self.schedule
@@ -448,9 +733,16 @@ class _Session:
             return None
         snap = self.sim.snapshot()
         if s.is_sample(step):
+            start = len(self.rows)
             self.rows.extend(timeseries_rows(snap, self.params.crest_x))
+            if len(self.found_rows) > start:
+                self.found_rows = self._agree(self.rows, self.found_rows, start, lambda a, b: a == b)
         if s.is_snapshot(step):
             self.snaps.append(snapshot_record(snap))
+            k = len(self.snaps) - 1
+            if len(self.found_snaps) > k:
+                self.found_snaps = self._agree(self.snaps, self.found_snaps, k, _same_snapshot)
+        self.dirty = True
         if self.movie is not None and s.is_frame(step):
             self.movie(snap)
         return snap
@@ -469,64 +761,60 @@ class _Session:
                 sim.step(nxt - step)
                 step = nxt
                 snap = self.record(step)
+                self.signals.check()
                 bar.update(step * sim.dt, snap, self.params.crest_x)
                 if (self.checkpoint_every > 0 and step < s.total
                         and _time.perf_counter() - self.last_checkpoint >= self.checkpoint_every):
                     self.checkpoint()
+                else:
+                    self.heartbeat()
         finally:
             bar.close()
 
 
-def _install_sigterm():
-    """Turn SIGTERM into :class:`_Terminated` while a run goes (main thread only)."""
-    if threading.current_thread() is not threading.main_thread():
-        return None
-
-    def handler(signum, frame):
-        raise _Terminated()
-
-    return signal.signal(signal.SIGTERM, handler)
+def _same_snapshot(a: Mapping, b: Mapping) -> bool:
+    return a["step"] == b["step"] and all(np.array_equal(a[k], b[k]) for k in SNAPSHOT_FIELDS)
 
 
 def _execute(session: _Session, prepare_fn, fresh: bool) -> Path:
     """Run ``prepare_fn`` then drive; mark the folder completed or failed (with the reason).
 
     A ConfigError while preparing a fresh run is a bad input the engine found (e.g. more spheres
-    than its start lattice holds): the folder is removed again, as for inputs rejected earlier.
+    than its start lattice holds, CUDA without a GPU): the folder is removed again, as for inputs
+    rejected earlier. The folder's lock is released whatever happens.
     """
     folder = session.folder
-    old = _install_sigterm()
     try:
-        try:
-            prepare_fn(session)
-        except ConfigError:
-            if fresh and session.sim is None:
-                folder.remove()
-            else:
-                _fail(session, sys.exc_info()[1])
-            raise
-        except BaseException as exc:
-            _fail(session, exc)
-            _reraise(exc, folder)
-        try:
-            session.drive()
-            session.checkpoint()
-            if session.movie is not None:
-                session.movie.close()
-        except BaseException as exc:
-            _fail(session, exc)
-            _reraise(exc, folder)
+        with session.signals:
+            try:
+                prepare_fn(session)
+                session.signals.check()  # an interrupt swallowed during start-up still counts
+            except ConfigError:
+                if fresh and session.sim is None:
+                    folder.remove()
+                else:
+                    _fail(session, sys.exc_info()[1])
+                raise
+            except BaseException as exc:
+                _fail(session, exc)
+                _reraise(exc, folder)
+            try:
+                session.drive()
+                session.signals.check()
+                session.checkpoint()
+                if session.movie is not None:
+                    session.movie.close()
+            except BaseException as exc:
+                _fail(session, exc)
+                _reraise(exc, folder)
+            folder.write_manifest(status="completed", reason=None, end_time=_utc_now(), wall_seconds=session.wall(),
+                                  progress_time=float(session.sim.time))
     finally:
-        if old is not None:
-            signal.signal(signal.SIGTERM, old)
-    folder.write_manifest(status="completed", reason=None, end_time=_utc_now(), wall_seconds=session.wall(),
-                          progress_time=float(session.sim.time))
+        folder.release()
     return folder.path
 
 
 def _reraise(exc: BaseException, folder: RunFolder):
-    if isinstance(exc, _Terminated):
-        raise KeyboardInterrupt() from None
     if isinstance(exc, SimulationError):
         raise SimulationError(f"{exc} (run folder {folder.path} marked failed)", replica=exc.replica,
                               sphere=exc.sphere, time=exc.time) from None
@@ -534,8 +822,10 @@ def _reraise(exc: BaseException, folder: RunFolder):
 
 
 def _fail(session: _Session, exc: BaseException) -> None:
-    if isinstance(exc, (KeyboardInterrupt, _Terminated)):
-        what = "SIGTERM" if isinstance(exc, _Terminated) else "interrupt (Ctrl-C)"
+    """Flush the records and mark the folder failed with the reason; never raises (the failure
+    being reported matters more than a second one while reporting it)."""
+    if isinstance(exc, KeyboardInterrupt):
+        what = "SIGTERM" if isinstance(exc, Terminated) else "interrupt (Ctrl-C)"
         reason = f"interrupted by {what}; continue with: taichi-seg resume {session.folder.path}"
     elif isinstance(exc, TaichiSegError):
         reason = str(exc)
@@ -547,9 +837,13 @@ def _fail(session: _Session, exc: BaseException) -> None:
             session.movie.abort()  # no half movie; the frames are in snapshots.npz
     except Exception:  # noqa: BLE001 - the failure being reported matters more
         pass
-    t = float(session.sim.time) if session.sim is not None else 0.0
-    session.folder.write_manifest(status="failed", reason=reason, end_time=_utc_now(),
-                                  wall_seconds=session.wall(), progress_time=t)
+    # without a Simulation the run never moved: its progress stays what the manifest says
+    t = float(session.sim.time) if session.sim is not None else session.folder.manifest.get("progress_time", 0.0)
+    try:
+        session.folder.write_manifest(status="failed", reason=reason, end_time=_utc_now(),
+                                      wall_seconds=session.wall(), progress_time=t)
+    except Exception:  # noqa: BLE001 - e.g. the disk is full: the error raised next names the file
+        pass
 
 
 def _manifest(plan: RunPlan, params: Params, arch: str, threads, command) -> dict:
@@ -574,13 +868,16 @@ def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas
                  threads: int | None = None, mode: str = "auto", snapshot_times: Sequence[float] | None = None,
                  snapshot_every: float | None = None, sample_every: float | None = None,
                  equilibration: float | None = None, checkpoint_every: float = 60.0,
-                 progress: bool = False, movie: bool = False, command: Sequence[str] | None = None) -> Path:
+                 progress: bool = False, movie: bool = False, command: Sequence[str] | None = None,
+                 force: bool = False) -> Path:
     """Run a scenario from start to end and return its run folder.
 
     Everything is validated before the folder is created (bad scenario, variant, override, counts
-    that do not fit, unknown arch, missing renderer), so a bad input leaves nothing on disk. A
-    failure during the run (the engine's stability guard, Ctrl-C, SIGTERM) marks the folder
-    ``failed`` with the reason, keeps every record made so far and re-raises.
+    that do not fit, unknown arch, CUDA without a GPU, a cost past :mod:`taichi_seg.limits`,
+    missing renderer), so a bad input leaves nothing on disk; a bad input only the engine sees
+    (a ConfigError while preparing) removes the folder again. A failure during the run (the
+    engine's stability guard, Ctrl-C, SIGTERM) marks the folder ``failed`` with the reason, keeps
+    every record made so far and re-raises. The folder is locked (``run.lock``) while it runs.
 
     Args:
         scenario: ``"c1"``, ``"c2"``, ``"c2-light"`` or a scenario TOML path.
@@ -604,6 +901,7 @@ def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas
         movie: feed every frame to ``taichi_seg.render.MovieObserver`` (frames every 1 s if
             ``snapshot_every`` is 0).
         command: argv to record in the manifest.
+        force: go past the soft limits of :mod:`taichi_seg.limits` (steps, replicas, memory).
 
     Returns:
         The run folder (``manifest.json`` status "completed").
@@ -615,13 +913,20 @@ def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas
         snapshot_every = 1.0
     plan = resolve(sc, variant=variant, seconds=seconds, replicas=replicas, seed=seed, n_smooth=n_smooth,
                    n_rough=n_rough, groups=groups, overrides=overrides, snapshot_times=snapshot_times,
-                   snapshot_every=snapshot_every, sample_every=sample_every, equilibration=equilibration)
+                   snapshot_every=snapshot_every, sample_every=sample_every, equilibration=equilibration,
+                   force=force)
     params = plan.params()
-    arch = runtime.resolve_arch(arch)
+    arch = runtime.check_arch(arch)
     _check_run_options(checkpoint_every, threads)
     movie_cls = movie_observer_factory() if movie else None
     path = Path(out) if out is not None else RunFolder.default_path(Path(base), plan.scenario, plan.variant)
     folder = RunFolder.create(path, _manifest(plan, params, arch, threads, command))
+    try:
+        folder.acquire()
+        folder.write_manifest()
+    except BaseException:
+        folder.remove()
+        raise
     session = _Session(folder, plan, params, None, None, checkpoint_every=checkpoint_every, progress=progress)
 
     def prepare_fn(s: _Session) -> None:
@@ -650,15 +955,27 @@ def _check_run_options(checkpoint_every, threads) -> None:
 
 
 def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progress: bool = False,
-               movie: bool = False) -> Path:
+               movie: bool = False, force: bool = False) -> Path:
     """Continue a killed, interrupted or failed run from its latest checkpoint.
 
     The Simulation is rebuilt from the manifest's resolved parameters, arch, threads and mode and
-    loaded with the checkpoint's state; records after the checkpoint are dropped and made again.
-    Without a checkpoint the run starts over from its plan (same seeds, same result).
+    loaded with the checkpoint's state; records after the checkpoint are made again (bit for bit
+    the same on the CPU), and until they are, the ones on disk are kept: a resume that fails or
+    is interrupted, even during its start-up, never shortens ``timeseries.csv`` or
+    ``snapshots.npz`` nor resets the manifest's progress. A damaged newest checkpoint
+    (truncated, bit-flipped, empty, an array missing) falls back to the one before; a checkpoint
+    that has seen more records than the files hold (someone shortened them) is passed over for
+    one the records cover, or the run starts over from its plan (same seeds, same result). Each
+    such choice is one ``taichi-seg: note:`` line on stderr and listed in the manifest's
+    ``resume_notes``.
+
+    Args:
+        force: take over a lock that cannot be checked (held from another host, or by a live PID
+            that is not a taichi-seg run); a stale lock on this machine is taken over anyway.
 
     Raises:
-        TaichiSegError: not a run folder, or the run is already completed.
+        TaichiSegError: not a run folder, the run is already completed, another process is
+            running it, or its records are damaged (one line naming the file).
     """
     folder = RunFolder.open(Path(path))
     m = folder.manifest
@@ -674,11 +991,16 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
     checkpoint_every = 60.0 if checkpoint_every is None else checkpoint_every
     _check_run_options(checkpoint_every, threads)
     movie_cls = movie_observer_factory() if movie else None
-    ckpt = folder.latest_checkpoint()
-    wall_before = float(ckpt[1].get("wall_seconds", 0.0)) if ckpt else 0.0
-    folder.write_manifest(status="running", reason=None, end_time=None, resumes=int(m.get("resumes", 0)) + 1)
-    session = _Session(folder, plan, params, None, None, checkpoint_every=checkpoint_every, progress=progress,
-                       wall_before=wall_before)
+    signals = _Signals()
+    with signals:  # from here on an interrupt is never lost (Taichi's import can swallow one)
+        arch = runtime.check_arch(arch)  # CUDA without a GPU: one line, nothing written
+        folder.acquire(force=force)
+        try:
+            session = _resume_session(folder, plan, params, checkpoint_every, progress, signals)
+        except BaseException:
+            folder.release()
+            raise
+    ckpt = session.ckpt
 
     def prepare_fn(s: _Session) -> None:
         from .scenarios.protocol import new_simulation, prepare
@@ -686,17 +1008,50 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
         if ckpt is None:
             s.sim = prepare(plan, params, arch=arch, threads=threads, mode=mode).simulation
         else:
-            state, meta = ckpt
+            state, _meta = ckpt
             s.sim = new_simulation(params, np.asarray(state["species"]), arch=arch, seed=plan.seeds[0],
                                    threads=threads, mode=mode)
             s.sim.load_state(state)
-            s.rows = folder.read_timeseries()[:int(meta["n_rows"])]
-            s.snaps = folder.read_snapshots()[:int(meta["n_snapshots"])]
         s.schedule = Schedule.of(plan, s.sim.dt)
         if movie_cls is not None:
             s.movie = movie_cls(folder.path, params, fps=movie_fps(plan.snapshot_every))
 
     return _execute(session, prepare_fn, fresh=False)
+
+
+def _resume_session(folder: RunFolder, plan: RunPlan, params: Params, checkpoint_every: float, progress: bool,
+                    signals: _Signals) -> _Session:
+    """Read the records and pick the checkpoint they agree with; nothing is written before."""
+    from .simulation import STATE_KEYS  # imports Taichi (not initialised): what a resume needs anyway
+
+    rows, snaps = folder.read_timeseries(), folder.read_snapshots()  # one-line error if damaged
+    notes, ckpt = [], None
+    for path in reversed(folder.checkpoints()):
+        try:
+            state, meta = folder.read_checkpoint(path, STATE_KEYS)
+        except TaichiSegError as exc:
+            notes.append(f"{exc}; falling back to the checkpoint before it")
+            continue
+        if int(meta["n_rows"]) > len(rows) or int(meta["n_snapshots"]) > len(snaps):
+            notes.append(f"{path.name} has seen {meta['n_rows']} rows and {meta['n_snapshots']} snapshots but "
+                         f"{TIMESERIES} holds {len(rows)} and {SNAPSHOTS} {len(snaps)}; falling back to an earlier "
+                         f"point the records cover")
+            continue
+        ckpt = (state, meta)
+        break
+    if ckpt is None and folder.checkpoints():
+        notes.append(f"no usable checkpoint: starting over from the plan (same seeds, same result); the "
+                     f"{len(rows)} rows on disk are kept until they are made again")
+    for n in notes:
+        notice(f"{folder.path}: {n}")
+    wall_before = float(ckpt[1].get("wall_seconds", 0.0)) if ckpt else 0.0
+    n_rows, n_snaps = (int(ckpt[1]["n_rows"]), int(ckpt[1]["n_snapshots"])) if ckpt else (0, 0)
+    m = folder.manifest
+    folder.write_manifest(status="running", reason=None, end_time=None, resumes=int(m.get("resumes", 0)) + 1,
+                          resume_notes=notes)
+    return _Session(folder, plan, params, None, None, rows=rows[:n_rows], snaps=snaps[:n_snaps],
+                    found_rows=rows, found_snaps=snaps, checkpoint_every=checkpoint_every, progress=progress,
+                    wall_before=wall_before, signals=signals, ckpt=ckpt)
 
 
 # ---- summaries ------------------------------------------------------------------------------------
@@ -706,7 +1061,7 @@ def summarize(path: str | Path) -> str:
     m = folder.manifest
     lines = [f"run folder   {folder.path}",
              f"scenario     {m['scenario']}" + (f" (variant {m['variant']})" if m.get("variant") else ""),
-             f"status       {m['status']}" + (f": {m['reason']}" if m.get("reason") else ""),
+             f"status       {_status(folder)}",
              f"simulated    {float(m.get('progress_time') or 0.0):.2f} of {float(m['seconds']):.2f} s",
              f"replicas     {m['replicas']} x {m['n_slots']} slots, seeds {_ranges(m['seeds'])}",
              f"engine       {m.get('arch')} / {m.get('precision')} / mode {m.get('mode')}, dt {m.get('dt', 0):.3g} s",
@@ -727,12 +1082,30 @@ def summarize(path: str | Path) -> str:
                      f"{np.mean([r[2] for r in last]):.1f}, rough {np.mean([r[3] for r in last]):.1f} (replica mean)")
     snaps = folder.path / SNAPSHOTS
     if snaps.exists():
-        with np.load(snaps) as z:
-            times = z["time"]
+        times = read_npz(snaps, ("time",))["time"]
         lines.append(f"snapshots    {len(times)} at t = {_times(times)} s")
     ckpts = folder.checkpoints()
     lines.append(f"checkpoints  {len(ckpts)}" + (f", latest {ckpts[-1].name}" if ckpts else ""))
     return "\n".join(lines)
+
+
+def _status(folder: RunFolder) -> str:
+    """The manifest's status, and for a "running" one whether a process still runs it."""
+    m = folder.manifest
+    status = f"{m['status']}" + (f": {m['reason']}" if m.get("reason") else "")
+    if m["status"] != "running" and RunLock.read(folder.path) is None:
+        return status
+    state, info = RunLock.state(folder.path)
+    beat = f"last heartbeat {_ago(m.get('heartbeat'))}"
+    resume = f"continue with: taichi-seg resume {folder.path}"
+    if state == "running":
+        return f"running (pid {info['pid']}, {beat})"
+    if state == "elsewhere":
+        return (f"running on host {info.get('host')} (pid {info.get('pid')}, {beat}; cannot be checked from "
+                f"here; if it is gone: taichi-seg resume --force {folder.path})")
+    if state == "stale":
+        return f"stale: the process is gone (pid {info.get('pid')}, {beat}); {resume}"
+    return f"stale: no process holds the run ({beat}); {resume}"
 
 
 def _ranges(seeds: Sequence[int]) -> str:
@@ -748,6 +1121,7 @@ def _times(times: np.ndarray) -> str:
     return ", ".join(f"{t:g}" for t in times[:4]) + ", ..., " + ", ".join(f"{t:g}" for t in times[-2:])
 
 
-__all__ = ["CHECKPOINTS", "MANIFEST", "SNAPSHOTS", "TIMESERIES", "TIMESERIES_COLUMNS", "RunFolder", "Schedule",
+__all__ = ["CHECKPOINTS", "LOCK", "MANIFEST", "SNAPSHOTS", "TIMESERIES", "TIMESERIES_COLUMNS", "RunFolder", "RunLock",
+           "Schedule", "notice", "read_npz",
            "atomic_savez", "atomic_write_text", "git_revision", "progress_wanted", "resume_run", "run_scenario",
            "summarize", "timeseries_rows", "versions"]

@@ -88,26 +88,41 @@ class RunData:
         path = self.path / "snapshots.npz"
         if not path.exists():
             return None
-        with np.load(path) as npz:
-            return {k: npz[k] for k in npz.files}
+        from ..recording import read_npz
+
+        return read_npz(path)
 
 
 def read_timeseries(path) -> tuple[np.ndarray, dict]:
     """timeseries.csv -> ((T,) times [s], {column: (R, T) float}); rows pivoted on (time, replica)."""
     path = Path(path)
-    with open(path, newline="") as fh:
-        reader = csv.reader(fh)
-        try:
-            header = next(reader)
-        except StopIteration:
-            raise TaichiSegError(f"{path}: empty file") from None
-        rows = [r for r in reader if r]
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            try:
+                header = next(reader)
+            except StopIteration:
+                raise TaichiSegError(f"{path}: empty file") from None
+            rows = [r for r in reader if r]
+    except UnicodeDecodeError as exc:
+        raise TaichiSegError(f"{path}: not text (byte {exc.start} is not UTF-8): damaged?") from None
+    except csv.Error as exc:
+        raise TaichiSegError(f"{path}: unreadable ({exc})") from None
     for col in ("time", "replica", "n_left_smooth", "n_left_rough"):
         if col not in header:
-            raise TaichiSegError(f"{path}: column {col!r} missing (have {', '.join(header)})")
+            raise TaichiSegError(f"{path}: column {col!r} missing (have {', '.join(header)[:200]})")
     if not rows:
         raise TaichiSegError(f"{path}: no data rows")
-    data = np.array(rows, dtype=float)
+    for k, r in enumerate(rows):
+        if len(r) != len(header):
+            raise TaichiSegError(f"{path}: data row {k + 1} has {len(r)} fields, the header {len(header)}")
+    try:
+        data = np.array(rows, dtype=float)
+    except ValueError as exc:
+        raise TaichiSegError(f"{path}: a value is not a number ({exc})") from None
+    if not np.all(np.isfinite(data[:, [header.index("time"), header.index("replica")]])) \
+            or np.any(data[:, header.index("replica")] < 0):
+        raise TaichiSegError(f"{path}: a time or replica is not a finite number >= 0")
     t_col, r_col = header.index("time"), header.index("replica")
     times = np.unique(data[:, t_col])
     reps = data[:, r_col].astype(int)

@@ -15,11 +15,11 @@ FORMATS = ("lammps-dump", "xyz")
 
 
 def cmd_export(args) -> int:
-    from ..recording import load_run
+    from ..recording import SNAPSHOT_FIELDS, load_run
     from .formats import export_snapshots
 
     run = Path(args.dir)
-    params, _, arrays = load_run(run)
+    params, _, arrays = load_run(run, require=("time", *SNAPSHOT_FIELDS))
     out = Path(args.out) if args.out else run / f"export-{args.format}"
     paths = export_snapshots(arrays, out, args.format, radius=params.spheres.radius,
                              box=(params.box.length, params.box.width), dt=params.dt)
