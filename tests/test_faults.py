@@ -1,0 +1,315 @@
+"""Faults and hostile inputs (issue 11): each gives one line naming the file, or the right behaviour.
+
+Cheap tests first (no Taichi kernels): bad files, cost limits, locks, write errors. The engine
+tests build tiny Simulations; the resume fault tests are in tests/test_resume_faults.py.
+"""
+
+import errno
+import json
+import os
+import socket
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from taichi_seg import cli
+from taichi_seg.analysis.synthetic import synthetic_c2_run
+from taichi_seg.errors import ConfigError, TaichiSegError
+from taichi_seg.params import load_params
+from taichi_seg.recording import LOCK, MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder, RunLock, atomic_write_text
+
+SHORT = ["--seconds", "0.1", "--quiet"]
+
+
+def _one_line(main, argv, capsys, *needles, rc=2):
+    assert main(argv) == rc
+    err = capsys.readouterr().err
+    assert err.startswith("taichi-seg: error:") and len(err.strip().splitlines()) == 1, err
+    for n in needles:
+        assert n in err, (n, err)
+    return err
+
+
+@pytest.fixture
+def main():
+    return cli.main
+
+
+def _scenario_with_config(tmp_path, config_text: bytes | str, name="bad.toml"):
+    cfg = tmp_path / name
+    cfg.write_bytes(config_text if isinstance(config_text, bytes) else config_text.encode())
+    scen = tmp_path / "scen.toml"
+    scen.write_text(f'extends = "c2"\nconfig = "{cfg}"\n')
+    return cfg, scen
+
+
+def _c2_text() -> str:
+    from taichi_seg.params import config_path
+
+    return config_path("c2").read_text()
+
+
+# ---- item 9: bad files are one line naming the file -----------------------------------------------
+@pytest.mark.parametrize("text, needle", [
+    (b"[drive]\namplitude = 0.018\x00\xff\xfe\n", "not UTF-8"),
+    (None, "digits"),  # a 400-digit integer
+    ("[species]\nsmooth = 5\n", "species.smooth must be a table"),
+])
+def test_bad_parameter_files_are_one_line(main, capsys, tmp_path, text, needle):
+    if text is None:
+        text = _c2_text().replace("cell_capacity = 8", "cell_capacity = " + "9" * 400)
+    cfg, scen = _scenario_with_config(tmp_path, text)
+    _one_line(main, ["run", str(scen), "--out", str(tmp_path / "run"), *SHORT], capsys, str(cfg), needle)
+    assert not (tmp_path / "run").exists()
+
+
+def test_huge_integer_in_an_override_is_one_line(main, capsys, tmp_path):
+    _one_line(main, ["run", "c2", "--set", "numerics.cell_capacity=" + "7" * 400, "--out", str(tmp_path / "r"),
+                     *SHORT], capsys, "numerics.cell_capacity", "64-bit")
+
+
+# ---- item 10: no silent defaults; mu_s >= mu_k -------------------------------------------------------
+def test_empty_or_partial_parameter_file_is_an_error(main, capsys, tmp_path):
+    cfg, scen = _scenario_with_config(tmp_path, "")
+    _one_line(main, ["run", str(scen), "--out", str(tmp_path / "run"), *SHORT], capsys, str(cfg), "sets no parameters")
+    partial = _c2_text().split("[hill]")[0]  # everything up to the hill: the plate would be flat
+    cfg.write_text(partial)
+    with pytest.raises(ConfigError, match=r"does not set hill\.height"):
+        load_params(cfg)
+    cfg.write_text(_c2_text())
+    assert load_params(cfg).hill.height == 0.0022  # the complete file loads
+    assert not (tmp_path / "run").exists()
+
+
+def test_static_friction_below_kinetic_is_rejected():
+    with pytest.raises(ConfigError, match=r"species\.rough\.mu_s.*species\.rough\.mu_k"):
+        load_params("c2", {"species.rough.mu_s": 0.05})
+
+
+# ---- item 9: damaged records are one line naming the file (info, analyze, export, render) ------------
+def _commands(monkeypatch):
+    monkeypatch.setattr(cli, "COMMAND_MODULES", ("taichi_seg.commands", "taichi_seg.analysis.commands",
+                                                 "taichi_seg.interop.commands", "taichi_seg.render.commands"))
+
+
+@pytest.mark.parametrize("content", [None, b"\x8b\x00\xfa\x93 random bytes \xff\x00\n" * 20])
+def test_damaged_timeseries_is_one_line(main, capsys, tmp_path, monkeypatch, content):
+    _commands(monkeypatch)
+    run = synthetic_c2_run(tmp_path / "run", replicas=2, seconds=20.0)
+    ts = run / TIMESERIES
+    if content is None:  # one bad number
+        lines = ts.read_text().splitlines()
+        lines[3] = lines[3].replace(",", ",1.2.3", 1)
+        ts.write_text("\n".join(lines) + "\n")
+    else:
+        ts.write_bytes(content)
+    for cmd in ("info", "analyze"):
+        _one_line(main, [cmd, str(run)], capsys, str(ts))
+
+
+def _snapshots(n=2, r=1, slots=3, drop=()):
+    arrays = {"time": np.arange(n, dtype=float), "step": np.arange(n), "position": np.full((n, r, slots, 2), 0.05),
+              "velocity": np.zeros((n, r, slots, 2)), "angular_velocity": np.zeros((n, r, slots, 3)),
+              "species": np.zeros((n, r, slots), np.int8), "active": np.ones((n, r, slots), bool),
+              "rolling": np.zeros((n, r, slots), bool)}
+    return {k: v for k, v in arrays.items() if k not in drop}
+
+
+@pytest.mark.parametrize("damage", ["truncated", "bitflip", "empty", "no-velocity"])
+def test_damaged_snapshots_are_one_line(main, capsys, tmp_path, monkeypatch, damage):
+    _commands(monkeypatch)
+    run = synthetic_c2_run(tmp_path / "run", replicas=1, seconds=20.0)
+    snap = run / SNAPSHOTS
+    np.savez(snap, **_snapshots(drop=("velocity",) if damage == "no-velocity" else ()))
+    data = snap.read_bytes()
+    if damage == "truncated":
+        snap.write_bytes(data[: len(data) // 2])
+    elif damage == "bitflip":
+        snap.write_bytes(data[:40] + bytes([data[40] ^ 0xFF]) + data[41:200] + bytes(len(data) - 200))
+    elif damage == "empty":
+        snap.write_bytes(b"")
+    commands = ["export"] if damage == "no-velocity" else ["info", "export", "render"]
+    for cmd in commands:
+        err = _one_line(main, [cmd, str(run)], capsys, str(snap))
+        if damage == "no-velocity":
+            assert "velocity" in err
+
+
+# ---- item 8: cost limits --------------------------------------------------------------------------
+@pytest.mark.parametrize("args, needle", [
+    (["--seconds", "1e12"], "time steps"),
+    (["--replicas", "1000000000"], "replicas"),
+    (["--set", "contact.stiffness=1e30"], "contact.stiffness"),
+    (["--set", "numerics.cell_capacity=200000000"], "memory"),
+    (["--set", "box.length=2873000"], "memory"),
+])
+def test_runs_past_the_limits_are_refused_at_once(main, capsys, tmp_path, args, needle):
+    _one_line(main, ["run", "c2", *args, "--out", str(tmp_path / "run"), "--quiet"], capsys, needle)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_force_goes_past_a_soft_limit_only():
+    from taichi_seg.scenarios import resolve
+
+    with pytest.raises(ConfigError, match="--force"):
+        resolve("c2", overrides={"contact.stiffness": 1e14})  # dt 7e-11 s: 1e13 steps
+    resolve("c2", overrides={"contact.stiffness": 1e14}, force=True)  # steps are a soft limit
+    with pytest.raises(ConfigError, match="cannot run here"):  # more memory than the machine has
+        resolve("c2", overrides={"numerics.cell_capacity": 200_000_000}, force=True)
+
+
+def test_sweeps_past_the_limits_are_refused(main, capsys, tmp_path, monkeypatch):
+    monkeypatch.setattr(cli, "COMMAND_MODULES", ("taichi_seg.sweep.commands",))
+    out = tmp_path / "sw"
+    _one_line(main, ["sweep", "c2", "--grid", "drive.amplitude=0.01:0.03:1000000000", "--out", str(out)],
+              capsys, "per axis")
+    _one_line(main, ["sweep", "c2", "--grid", "drive.amplitude=0.01:0.03:1000", "--grid",
+                     "hill.height=0.001:0.003:1000", "--out", str(out)], capsys, "points", "--force")
+    _one_line(main, ["sweep", "c2", "--grid", "drive.gamma=0.13", "--arch", "tpu", "--out", str(out)],
+              capsys, "unknown arch")
+    assert not out.exists()
+
+
+def test_a_sweep_that_fails_is_not_left_running(tmp_path):
+    from taichi_seg.sweep.core import SweepSpec, run_sweep
+
+    class Broken:
+        workers = 1
+
+        def map(self, fn, tasks):
+            raise TaichiSegError("the worker could not start")
+            yield  # pragma: no cover
+
+        def describe(self):
+            return {"executor": "broken"}
+
+    spec = SweepSpec("c2", points=({"drive.amplitude": 0.02},), seeds=1, seconds=1.0, sample_every=0.5)
+    with pytest.raises(TaichiSegError, match="could not start"):
+        run_sweep(spec, tmp_path / "sw", Broken(), log=lambda m: None)
+    m = json.loads((tmp_path / "sw" / "sweep.json").read_text())
+    assert m["status"] == "failed" and "could not start" in m["reason"]
+
+
+# ---- item 12: write errors name the file -----------------------------------------------------------
+@pytest.mark.parametrize("code, where", [(errno.ENOSPC, "write"), (errno.EIO, "fsync")])
+def test_write_errors_name_the_file(tmp_path, monkeypatch, code, where):
+    target = tmp_path / "manifest.json"
+    atomic_write_text(target, "old")
+
+    def fail(*args, **kwargs):
+        raise OSError(code, os.strerror(code))
+
+    import taichi_seg.recording as rec
+
+    if where == "fsync":
+        monkeypatch.setattr(os, "fsync", fail)
+        with pytest.raises(TaichiSegError) as info:
+            atomic_write_text(target, "new")
+    else:
+        with pytest.raises(TaichiSegError) as info:
+            rec._atomic_write(target, fail)  # the disk fills while the file is written
+    assert str(target) in str(info.value) and errno.errorcode[code] in str(info.value)
+    assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["manifest.json"]
+
+
+# ---- item 7: the run-folder lock -------------------------------------------------------------------
+def _fake_run(tmp_path, status="running"):
+    run = synthetic_c2_run(tmp_path / "run", replicas=1, seconds=5.0)
+    from taichi_seg.scenarios import resolve
+
+    m = json.loads((run / MANIFEST).read_text())
+    m.update(status=status, reason=None, arch="cpu", plan=resolve("c2", seconds=5.0).to_dict())
+    (run / MANIFEST).write_text(json.dumps(m))
+    return run
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_lock_is_exclusive_and_info_tells_running_from_stale(main, capsys, tmp_path):
+    run = _fake_run(tmp_path)
+    folder = RunFolder.open(run)
+    folder.acquire()
+    folder.write_manifest()  # the heartbeat
+    try:
+        assert main(["info", str(run)]) == 0
+        assert f"status       running (pid {os.getpid()}, last heartbeat" in capsys.readouterr().out
+        # a second process cannot take the folder (a resume stops before it writes anything)
+        code = f"from taichi_seg.recording import RunLock; RunLock.acquire({str(run)!r})"
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+        assert out.returncode != 0 and "is in use" in out.stderr
+    finally:
+        folder.release()
+    assert not (run / LOCK).exists()  # released on exit
+    # a lock left by a process that died (kill -9) is stale, and the next session takes it over
+    (run / LOCK).write_text(json.dumps({"pid": _dead_pid(), "host": socket.gethostname(), "since": "x"}))
+    assert main(["info", str(run)]) == 0
+    assert "stale: the process is gone" in capsys.readouterr().out
+    lock = RunLock.acquire(run)
+    assert "taking over the stale lock" in capsys.readouterr().err
+    lock.release()
+    # another host's lock cannot be checked from here: refused unless --force
+    (run / LOCK).write_text(json.dumps({"pid": 1, "host": "elsewhere.example", "since": "x"}))
+    with pytest.raises(TaichiSegError, match="resume --force"):
+        RunLock.acquire(run)
+    RunLock.acquire(run, force=True).release()
+
+
+def test_resume_of_a_locked_folder_is_one_line_and_writes_nothing(main, capsys, tmp_path):
+    run = _fake_run(tmp_path)
+    before = (run / MANIFEST).read_bytes(), (run / TIMESERIES).read_bytes()
+    holder = RunLock.acquire(run)
+    try:
+        code = ("import sys; from taichi_seg import cli; cli.COMMAND_MODULES = ('taichi_seg.commands',); "
+                f"sys.exit(cli.main(['resume', {str(run)!r}]))")
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    finally:
+        holder.release()
+    assert out.returncode == 2 and "is in use" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    assert ((run / MANIFEST).read_bytes(), (run / TIMESERIES).read_bytes()) == before
+
+
+# ---- items 4, 5, 6, 12: the engine -------------------------------------------------------------------
+def _frictionless():
+    o = {f"species.{s}.{k}": 0.0 for s in ("smooth", "rough") for k in ("mu_s", "mu_k", "mu_r")}
+    return load_params("c1", {**o, "drive.amplitude": 0.0})
+
+
+def test_engine_faults():
+    pytest.importorskip("taichi")
+    import taichi_seg as ts
+    from taichi_seg import runtime
+
+    p = _frictionless()
+    d = p.spheres.diameter
+    sim = ts.Simulation(p, np.zeros((1, 3), int), threads=1, mode="serial")
+    good = np.array([[(0.05, 0.05), (0.05 + 1.5 * d, 0.05), (0.1, 0.08)]])
+    # item 4: coincident spheres are a clear error at set_state ...
+    with pytest.raises(ConfigError, match="spheres 0 and 2 of replica 0 are at the same position"):
+        sim.set_state(position=np.array([[(0.05, 0.05), (0.07, 0.05), (0.05, 0.05)]]))
+    # ... and, reached any other way, an overlap of the whole diameter for the guard
+    sim.set_state(position=good)
+    sim.x.from_numpy(np.array([[(0.05, 0.05), (0.05, 0.05), (0.1, 0.08)]]))
+    sim._invalidate_lists()
+    with pytest.raises(ts.SimulationError, match="overlap 1 d") as info:
+        sim.step(1)
+    # item 12: dt = t_c / 50 is not the cause, so no dt hint
+    assert "smaller numerics.dt" not in str(info.value) and "state given" in str(info.value)
+    # item 5: the error is not sticky: a good state runs on
+    sim.set_state(position=good, velocity=np.zeros((1, 3, 2)))
+    t0 = sim.time
+    sim.run(0.01)
+    assert sim.time > t0 and np.allclose(sim.snapshot().position, good)
+    # item 6: a failed CUDA request leaves the CPU runtime (and this Simulation) alive
+    if not runtime.cuda_available():
+        with pytest.raises(ConfigError, match="CUDA was requested"):
+            ts.Simulation(p, np.zeros((1, 3), int), arch="cuda")
+        sim.step(1)
+    # item 8 (engine side): a field past the machine's memory is refused before Taichi allocates
+    with pytest.raises(ConfigError, match="numerics.cell_capacity"):
+        ts.Simulation(load_params("c2", {"numerics.cell_capacity": 200_000_000}), np.zeros((4, 100), int))
