@@ -110,27 +110,32 @@ def estimate(params, *, replicas: float, n_slots: float, seconds: float, equilib
 
 
 def check(cost: Cost, params, *, force: bool = False, seconds: float | None = None) -> None:
-    """ConfigError (one line) when ``cost`` is past a limit; ``force`` lifts the soft ones."""
+    """ConfigError (one line) when ``cost`` is past a limit; ``force`` lifts the soft ones.
+
+    The counts are checked before the memory (the most specific cause first: ``--seconds 1e12``
+    is "too many time steps", though its records would not fit in memory either).
+    """
     have = physical_memory()
+    hint = "; pass --force to run it anyway (taichi_seg/limits.py)"
+    if not force:
+        if cost.replicas > MAX_REPLICAS:
+            raise ConfigError(f"this run would hold {cost.replicas:.3g} replicas, past the limit of "
+                              f"{MAX_REPLICAS}{hint}")
+        if cost.steps > MAX_STEPS:
+            why = (f"dt = {cost.dt:.3g} s is collision_time / 50 from contact.stiffness = "
+                   f"{params.contact.stiffness:.3g} N/m" if params.numerics.dt == "auto"
+                   else f"numerics.dt = {cost.dt:.3g} s")
+            span = f"{seconds:.3g} s driven, " if seconds is not None else ""
+            raise ConfigError(f"this run would take {cost.steps:.3g} time steps ({span}{why}), past the limit "
+                              f"of {MAX_STEPS:.3g}{hint}")
+        if cost.sphere_steps > MAX_SPHERE_STEPS:
+            raise ConfigError(f"this run would take {cost.sphere_steps:.3g} sphere-steps (days of CPU time at "
+                              f"~2.5e7/s), past the limit of {MAX_SPHERE_STEPS:.3g}{hint}")
     if cost.memory > have:
         raise ConfigError(f"this run would need about {_gib(cost.memory)} of memory, more than this machine's "
                           f"{_gib(have)} (box, sphere counts, replicas, numerics capacities, or the records of "
                           f"a very long run); it cannot run here")
-    if force:
-        return
-    hint = "; pass --force to run it anyway (taichi_seg/limits.py)"
-    if cost.replicas > MAX_REPLICAS:
-        raise ConfigError(f"this run would hold {cost.replicas:.3g} replicas, past the limit of {MAX_REPLICAS}{hint}")
-    if cost.steps > MAX_STEPS:
-        why = (f"dt = {cost.dt:.3g} s is collision_time / 50 from contact.stiffness = {params.contact.stiffness:.3g} N/m"
-               if params.numerics.dt == "auto" else f"numerics.dt = {cost.dt:.3g} s")
-        span = f"{seconds:.3g} s driven, " if seconds is not None else ""
-        raise ConfigError(f"this run would take {cost.steps:.3g} time steps ({span}{why}), past the limit of "
-                          f"{MAX_STEPS:.3g}{hint}")
-    if cost.sphere_steps > MAX_SPHERE_STEPS:
-        raise ConfigError(f"this run would take {cost.sphere_steps:.3g} sphere-steps (days of CPU time at ~2.5e7/s), "
-                          f"past the limit of {MAX_SPHERE_STEPS:.3g}{hint}")
-    if cost.memory > MEMORY_FRACTION * have:
+    if not force and cost.memory > MEMORY_FRACTION * have:
         raise ConfigError(f"this run would need about {_gib(cost.memory)} of memory, more than "
                           f"{MEMORY_FRACTION:.0%} of this machine's {_gib(have)}{hint}")
 
