@@ -101,8 +101,16 @@ def test_failed_run_is_marked_with_reason(tmp_path):
     ({"seconds": -1.0}, "seconds"),
     ({"arch": "tpu"}, "unknown arch"),
     ({"checkpoint_every": -1}, "checkpoint-every"),
+    ({"arch": "cuda"}, "CUDA was requested"),  # where there is no GPU (issue 11, item 11)
+    ({"overrides": {"numerics.cell_capacity": 200_000_000}}, "memory"),
+    ({"seconds": 1e12}, "time steps"),
 ])
 def test_bad_inputs_leave_no_folder(tmp_path, kwargs, message):
+    if kwargs.get("arch") == "cuda":
+        from taichi_seg import runtime
+
+        if runtime.cuda_available():
+            pytest.skip("this machine has a GPU")
     kwargs = {"scenario": "c2", **kwargs}
     with pytest.raises(TaichiSegError, match=message):
         run_scenario(kwargs.pop("scenario"), out=tmp_path / "x", base=tmp_path / "rec", **kwargs)
