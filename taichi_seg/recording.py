@@ -787,6 +787,7 @@ def _execute(session: _Session, prepare_fn, fresh: bool) -> Path:
     try:
         with session.signals:
             try:
+                session.signals.check()  # one swallowed before (e.g. while Taichi was imported)
                 prepare_fn(session)
                 session.signals.check()  # an interrupt swallowed during start-up still counts
             except ConfigError:
@@ -837,8 +838,11 @@ def _fail(session: _Session, exc: BaseException) -> None:
             session.movie.abort()  # no half movie; the frames are in snapshots.npz
     except Exception:  # noqa: BLE001 - the failure being reported matters more
         pass
-    # without a Simulation the run never moved: its progress stays what the manifest says
-    t = float(session.sim.time) if session.sim is not None else session.folder.manifest.get("progress_time", 0.0)
+    # progress never goes back (a resume may start from an older checkpoint, or not get as far as
+    # building its Simulation): the records on disk still reach what the manifest says
+    t = float(session.folder.manifest.get("progress_time") or 0.0)
+    if session.sim is not None:
+        t = max(t, float(session.sim.time))
     try:
         session.folder.write_manifest(status="failed", reason=reason, end_time=_utc_now(),
                                       wall_seconds=session.wall(), progress_time=t)
@@ -1024,6 +1028,8 @@ def _resume_session(folder: RunFolder, plan: RunPlan, params: Params, checkpoint
     """Read the records and pick the checkpoint they agree with; nothing is written before."""
     from .simulation import STATE_KEYS  # imports Taichi (not initialised): what a resume needs anyway
 
+    for tmp in [*folder.path.glob("*.tmp"), *(folder.path / CHECKPOINTS).glob("*.tmp")]:
+        tmp.unlink(missing_ok=True)  # half-written by a killed session; we hold the lock
     rows, snaps = folder.read_timeseries(), folder.read_snapshots()  # one-line error if damaged
     notes, ckpt = [], None
     for path in reversed(folder.checkpoints()):

@@ -6,6 +6,7 @@ checkpoint ends bit-identical (CPU, engine serial mode, one thread) to an uninte
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -85,45 +86,136 @@ def test_progress_bar_shows_rate_and_counts(capsys):
     assert "2.5/10.0 sim-s" in err and "sim-s/s" in err and "smooth 4.0, rough 5.0" in err
 
 
-def _wait_for_checkpoint(proc, folder, timeout=60.0):
-    """Poll until a mid-run checkpoint exists; returns its step (the run must still be going)."""
+def _wait_for_checkpoint(proc, folder, timeout=120.0, count=1):
+    """Poll until ``count`` mid-run checkpoints exist; returns the step of the newest (the run must
+    still be going)."""
     deadline = time.time() + timeout
     while time.time() < deadline:
         if proc.poll() is not None:
             pytest.fail(f"run ended before it could be killed: {proc.communicate()[1][-500:]}")
         ckpts = sorted((folder / "checkpoints").glob("ckpt-*.npz")) if folder.exists() else []
-        if ckpts:
+        if len(ckpts) >= count:
             return int(ckpts[-1].stem.split("-")[1])
         time.sleep(0.02)
     pytest.fail("no checkpoint appeared")
 
 
-def test_kill_and_resume_is_bit_identical(main, capsys, tmp_path):
-    args = ["run", "c2", *TINY, "--seconds", "30", "--checkpoint-every", "0.1"]
-    killed, ref = tmp_path / "killed", tmp_path / "ref"
-    proc = _spawn([*args, "--out", str(killed)])
-    _wait_for_checkpoint(proc, killed)
+KILL_ARGS = ["run", "c2", *TINY, "--seconds", "30", "--checkpoint-every", "0.1"]
+
+
+@pytest.fixture(scope="module")
+def killed_and_ref(tmp_path_factory):
+    """A run killed with SIGKILL after two mid-run checkpoints, and the same run uninterrupted."""
+    root = tmp_path_factory.mktemp("kill")
+    killed, ref = root / "killed", root / "ref"
+    proc = _spawn([*KILL_ARGS, "--out", str(killed)])
+    _wait_for_checkpoint(proc, killed, count=2)
     proc.send_signal(signal.SIGKILL)  # at once: the run must not reach its end first
     proc.wait()
-    # what the killed run left is complete and readable, and marked as still running
-    folder = RunFolder.open(killed)
-    assert folder.manifest["status"] == "running" and folder.checkpoints()
-    assert folder.read_timeseries() and folder.read_snapshots() and not list(killed.rglob("*.tmp"))
-    t_killed = folder.latest_checkpoint()[1]["time"]
-    assert 0 < t_killed < 30
+    proc.stdout.close()
+    proc.stderr.close()
+    assert cli.main([*KILL_ARGS, "--out", str(ref)]) == 0
+    return killed, ref
 
-    assert main(["resume", str(killed), "--quiet"]) == 0
-    assert main([*args, "--out", str(ref)]) == 0
-    capsys.readouterr()
-    a, b = RunFolder.open(killed), RunFolder.open(ref)
-    assert a.manifest["status"] == "completed" and a.manifest["resumes"] == 1
+
+def _assert_same_run(a_path, b_path):
+    a, b = RunFolder.open(a_path), RunFolder.open(b_path)
     (sa, ma), (sb, mb) = a.latest_checkpoint(), b.latest_checkpoint()
     assert ma["step"] == mb["step"] and ma["n_rows"] == mb["n_rows"]
     for key in sb:
         assert np.array_equal(sa[key], sb[key]), key  # bitwise
-    assert (killed / TIMESERIES).read_bytes() == (ref / TIMESERIES).read_bytes()
-    za, zb = np.load(killed / SNAPSHOTS), np.load(ref / SNAPSHOTS)
+    assert (a_path / TIMESERIES).read_bytes() == (b_path / TIMESERIES).read_bytes()
+    za, zb = np.load(a_path / SNAPSHOTS), np.load(b_path / SNAPSHOTS)
     assert za.files == zb.files and all(np.array_equal(za[k], zb[k]) for k in zb.files)
+
+
+def test_kill_and_resume_is_bit_identical(main, capsys, tmp_path, killed_and_ref):
+    killed = tmp_path / "killed"
+    shutil.copytree(killed_and_ref[0], killed)
+    # what the killed run left is complete and readable, and marked as still running
+    folder = RunFolder.open(killed)
+    assert folder.manifest["status"] == "running" and folder.checkpoints()
+    assert folder.read_timeseries() and folder.read_snapshots()  # (a write the kill cut leaves a .tmp)
+    t_killed = folder.latest_checkpoint()[1]["time"]
+    assert 0 < t_killed < 30
+    assert main(["info", str(killed)]) == 0
+    assert "stale: the process is gone" in capsys.readouterr().out  # its run.lock outlived it
+
+    assert main(["resume", str(killed), "--quiet"]) == 0
+    capsys.readouterr()
+    a = RunFolder.open(killed)
+    assert a.manifest["status"] == "completed" and a.manifest["resumes"] == 1
+    assert not (killed / "run.lock").exists() and not list(killed.rglob("*.tmp"))
+    _assert_same_run(killed, killed_and_ref[1])
+
+
+#: A resume whose start-up is interrupted by a real SIGINT; with "swallow", inside a bare
+#: ``except:`` as Taichi's import and kernel decoration have, so the KeyboardInterrupt is lost.
+_INTERRUPT_STARTUP = """
+import os, signal, sys, time
+from taichi_seg import cli
+from taichi_seg.scenarios import protocol
+real = protocol.new_simulation
+def interrupted(*args, **kwargs):
+    if sys.argv[1] == "swallow":
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.5)
+        except BaseException:
+            pass
+    else:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.5)
+    return real(*args, **kwargs)
+protocol.new_simulation = interrupted
+cli.COMMAND_MODULES = ("taichi_seg.commands",)
+sys.exit(cli.main(sys.argv[2:]))
+"""
+
+
+def test_resume_never_shortens_the_records(main, capsys, tmp_path, killed_and_ref):
+    """Issue 11, items 1-3: a resume that fails or is interrupted during start-up keeps every row and
+    the progress; a damaged newest checkpoint falls back to the one before; the run still ends
+    bit-identical to an uninterrupted one."""
+    run = tmp_path / "run"
+    shutil.copytree(killed_and_ref[0], run)
+    rows = (run / TIMESERIES).read_bytes()
+    n_rows = len(rows.splitlines())
+    progress = json.loads((run / MANIFEST).read_text())["progress_time"]
+    assert n_rows > 1 and progress > 0
+
+    def unchanged():
+        m = json.loads((run / MANIFEST).read_text())
+        assert (run / TIMESERIES).read_bytes() == rows
+        assert m["progress_time"] >= progress  # never reset (it may catch up with the newest checkpoint)
+        return m
+
+    # the issue's reproduction: the manifest asks for CUDA where there is none
+    text = (run / MANIFEST).read_text()
+    (run / MANIFEST).write_text(text.replace('"arch": "cpu"', '"arch": "cuda"'))
+    from taichi_seg import runtime
+
+    if not runtime.cuda_available():
+        assert main(["resume", str(run), "--quiet"]) == 2
+        assert "CUDA" in capsys.readouterr().err
+        unchanged()
+    (run / MANIFEST).write_text(text)
+    # Ctrl-C during the start-up, raised or swallowed by library code: rc 130 both times, nothing lost
+    for how in ("raise", "swallow"):
+        out = subprocess.run([sys.executable, "-c", _INTERRUPT_STARTUP, how, "resume", str(run), "--quiet"],
+                             capture_output=True, text=True, timeout=300)
+        assert out.returncode == 130, (how, out.stderr[-800:])
+        m = unchanged()
+        assert m["status"] == "failed" and "interrupt" in m["reason"], m["reason"]
+    # a damaged newest checkpoint: a note, then the one before
+    ckpts = sorted((run / "checkpoints").glob("ckpt-*.npz"))
+    assert len(ckpts) == 2
+    ckpts[-1].write_bytes(ckpts[-1].read_bytes()[:1000])
+    assert main(["resume", str(run), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert f"{ckpts[-1].name} is damaged" in err and len([e for e in err.splitlines() if "note:" in e]) == 1
+    assert json.loads((run / MANIFEST).read_text())["status"] == "completed"
+    _assert_same_run(run, killed_and_ref[1])
 
 
 def test_sigterm_marks_failed_and_resumable(tmp_path):
@@ -132,6 +224,6 @@ def test_sigterm_marks_failed_and_resumable(tmp_path):
     _wait_for_checkpoint(proc, out)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 130 and "interrupted" in err
+    assert proc.returncode == 143 and "terminated" in err
     m = json.loads((out / MANIFEST).read_text())
     assert m["status"] == "failed" and "SIGTERM" in m["reason"] and "resume" in m["reason"]

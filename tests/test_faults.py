@@ -313,3 +313,41 @@ def test_engine_faults():
     # item 8 (engine side): a field past the machine's memory is refused before Taichi allocates
     with pytest.raises(ConfigError, match="numerics.cell_capacity"):
         ts.Simulation(load_params("c2", {"numerics.cell_capacity": 200_000_000}), np.zeros((4, 100), int))
+
+
+def test_resume_with_damaged_records_changes_nothing(main, capsys, tmp_path):
+    """Issue 11, item 1: a bad row (or a damaged snapshots.npz) stops a resume before it writes."""
+    run = _fake_run(tmp_path)
+    ts = run / TIMESERIES
+    lines = ts.read_text().splitlines()
+    lines[2] = lines[2].replace(",", ",x", 1)
+    ts.write_text("\n".join(lines) + "\n")
+    before = (run / MANIFEST).read_bytes(), ts.read_bytes()
+    _one_line(main, ["resume", str(run)], capsys, str(ts), "line 3")
+    assert ((run / MANIFEST).read_bytes(), ts.read_bytes()) == before and not (run / LOCK).exists()
+
+
+@pytest.mark.parametrize("damage", ["truncated", "bitflip", "empty", "no-array"])
+def test_damaged_newest_checkpoint_falls_back_to_the_one_before(tmp_path, damage):
+    """Issue 11, item 2 (the file level; tests/test_cli.py resumes through one)."""
+    folder = RunFolder.create(tmp_path / "run", {"scenario": "x", "status": "running"})
+    state = {"x": np.arange(1000.0), "shape": np.array([1, 2, 3])}
+    for step in (10, 20):
+        folder.write_checkpoint({**state, "x": state["x"] + step},
+                                {"step": step, "time": step * 1e-3, "n_rows": step, "n_snapshots": 1})
+    newest = folder.checkpoints()[-1]
+    data = newest.read_bytes()
+    if damage == "truncated":
+        newest.write_bytes(data[: len(data) // 3])
+    elif damage == "bitflip":
+        k = data.index(np.float64(510.0).tobytes())  # inside the array's data: only the CRC can tell
+        newest.write_bytes(data[:k] + bytes([data[k] ^ 0x01]) + data[k + 1:])
+    elif damage == "empty":
+        newest.write_bytes(b"")
+    else:
+        np.savez(newest, **{"state.shape": state["shape"], "meta": np.asarray(json.dumps(
+            {"step": 20, "time": 0.02, "n_rows": 20, "n_snapshots": 1}))})
+    with pytest.raises(TaichiSegError, match="damaged|incomplete"):
+        RunFolder.read_checkpoint(newest, required=("x", "shape"))
+    got_state, meta = folder.latest_checkpoint(required=("x", "shape"))
+    assert meta["step"] == 10 and got_state["x"][0] == 10.0
