@@ -351,3 +351,33 @@ def test_damaged_newest_checkpoint_falls_back_to_the_one_before(tmp_path, damage
         RunFolder.read_checkpoint(newest, required=("x", "shape"))
     got_state, meta = folder.latest_checkpoint(required=("x", "shape"))
     assert meta["step"] == 10 and got_state["x"][0] == 10.0
+
+
+def test_resume_keeps_the_longer_consistent_history(tmp_path, capsys):
+    """Issue 11, item 1: a checkpoint that has seen more rows than timeseries.csv holds is passed
+    over (with a note) for one the rows cover, and the rows on disk beyond it are kept."""
+    pytest.importorskip("taichi")
+    from taichi_seg import recording
+    from taichi_seg.scenarios import resolve
+    from taichi_seg.simulation import STATE_KEYS
+
+    run = _fake_run(tmp_path)
+    folder = RunFolder.open(run)
+    rows = folder.read_timeseries()
+    assert len(rows) == 2
+    state = {k: np.zeros(2) for k in STATE_KEYS}
+    (run / "checkpoints").mkdir()
+    for step, n_rows in ((10, 1), (20, 5)):  # the newest has seen 5 rows: more than the file holds
+        folder.write_checkpoint(state, {"step": step, "time": step * 1e-5, "n_rows": n_rows, "n_snapshots": 0})
+    folder.acquire()
+    try:
+        plan = resolve("c2", seconds=5.0)
+        session = recording._resume_session(folder, plan, plan.params(), 60.0, False, recording._Signals())
+        assert session.ckpt[1]["step"] == 10 and session.rows == rows[:1] and session.found_rows == rows
+        assert "ckpt-000000000020.npz has seen 5 rows" in capsys.readouterr().err
+        assert json.loads((run / MANIFEST).read_text())["resume_notes"]
+        session.dirty = True
+        session.flush()  # before the session has made the rows again: the ones on disk stay
+        assert folder.read_timeseries() == rows
+    finally:
+        folder.release()
