@@ -14,9 +14,13 @@ protocol (equilibrate, assign species, drive) and records:
 Every file is written to a temporary name in the same folder, flushed to disk and renamed over
 the old one, so a reader (or a run killed at any instant) sees either the old or the new file,
 never a half-written one. :func:`resume_run` rebuilds the Simulation from the manifest and the
-latest checkpoint, truncates the records to what the checkpoint had seen and goes on; the
-events of a run are placed on whole time steps, so a resumed run takes exactly the steps of an
-uninterrupted one (bit-identical on the CPU in the engine's serial mode).
+latest good checkpoint and makes the records after it again; the events of a run are placed on
+whole time steps, so a resumed run takes exactly the steps of an uninterrupted one
+(bit-identical on the CPU in the engine's serial mode). A resume reads the records before it
+writes anything and keeps those on disk until it has made them again, so it never shortens them,
+however it ends. A process holds ``run.lock`` (:class:`RunLock`) while it writes a folder and
+beats a heartbeat into the manifest; Ctrl-C and SIGTERM are remembered as well as raised
+(:class:`_Signals`), so library code that swallows exceptions cannot lose them.
 """
 
 from __future__ import annotations
