@@ -145,16 +145,22 @@ def kappa_of(p_light: float, p_dark: float) -> float:
     return math.log(p_dark) / math.log(p_light)
 
 
+#: the fitted tail starts at this quantile of the pooled reaches (MODEL.md section 13)
+TAIL_QUANTILE = 0.9
+
+
 def default_tail_start(hist, bin_width: float, edge_x0: float, diameter: float) -> float:
-    """Where the fitted tail starts: the pooled median reach of both species, at least one
-    diameter beyond the layer edge of an empty layer (MODEL.md section 13)."""
+    """Where the fitted tail starts: the :data:`TAIL_QUANTILE` quantile of the pooled reaches of
+    both species, at least one diameter beyond the layer edge of an empty layer (MODEL.md
+    section 13). Near the layer the reach distribution falls faster (jiggles at the layer's
+    surface); the far tail, from the last tenth of the excursions on, is the one that crosses."""
     pooled = np.asarray(hist).reshape(-1, np.shape(hist)[-1]).sum(axis=0)[:-1]
     floor = edge_x0 + diameter
     if pooled.sum() == 0:
         return floor
     cdf = np.cumsum(pooled) / pooled.sum()
-    median = (int(np.searchsorted(cdf, 0.5)) + 0.5) * bin_width
-    return max(median, floor)
+    start = (int(np.searchsorted(cdf, TAIL_QUANTILE)) + 0.5) * bin_width
+    return max(start, floor)
 
 
 def compute(record: dict, replicas=None, climb: float = float("nan"), tail_start: float | None = None,
@@ -164,7 +170,7 @@ def compute(record: dict, replicas=None, climb: float = float("nan"), tail_start
 
     Args:
         climb: the climb ratio a_d / a_l (:func:`climb_ratio`) for :func:`regime`.
-        tail_start: x where the tail fit starts [m]; default :func:`default_tail_start`.
+        tail_start: x where the tail fit starts [m]; default :func:`default_tail_start` (the pooled 90th percentile).
         n_boot: bootstrap draws for kappa's interval; seed: their generator's seed.
         diameter: d [m] for lengths in diameters (default: 4 bin widths, the engine's bins).
     """
@@ -247,5 +253,5 @@ def synthetic_record(n_excursions, tail_length, edge: float, crest_x: float, bin
             "edge_x0": edge, "edge_dx": 0.0}
 
 
-__all__ = ["CEILING_MARGIN", "EscapeAnatomy", "MIN_CROSSINGS", "REGIMES", "SpeciesAnatomy", "climb_ratio",
+__all__ = ["CEILING_MARGIN", "TAIL_QUANTILE", "EscapeAnatomy", "MIN_CROSSINGS", "REGIMES", "SpeciesAnatomy", "climb_ratio",
            "compute", "default_tail_start", "kappa_of", "regime", "synthetic_record"]

@@ -253,6 +253,47 @@ def rank_table(data):
     return text
 
 
+def light_runs_table(data):
+    """Rows of the light-only table from CLI run folders data/runs/c2-light-n<N>-ew<e> (finished or not)."""
+    from taichi_seg.analysis.run import load_run
+
+    rows = []
+    pb, pc = PAPER["c2-light"]["b"], PAPER["c2-light"]["c"]
+    for folder in sorted((data / "runs").glob("c2-light-n*-ew*")):
+        try:
+            run = load_run(folder)
+        except Exception:  # noqa: BLE001 - a run that has not written its records yet
+            continue
+        status = run.manifest.get("status")
+        n0 = int(np.nanmax(run.n_left[:, 0, 0]))
+        t = run.time
+        frac = run.n_left[:, :, 0] / n0  # (R, T)
+        mean = np.nanmean(frac, axis=0)
+
+        def at(tt):
+            if tt > t[-1] + 1e-6:
+                return "–"
+            j = int(np.argmin(np.abs(t - tt)))
+            return f"{np.nanmean(frac[:, j]):.2f}±{np.nanstd(frac[:, j]):.2f}"
+
+        try:
+            fit = fit_escape(t, mean * n0, n0)
+            b, cc = fit.b, fit.c
+        except Exception:  # noqa: BLE001
+            b, cc = math.nan, math.nan
+        rec = run.anatomy()
+        eng = "–"
+        if rec is not None:
+            a = an.compute(rec, diameter=D)
+            eng = f"{_fmt(a.light.rate)}, {_fmt(a.light.probability, 4)}, {_fmt(a.light.tail_length_d, 1)}"
+        ew = folder.name.split("-ew")[1]
+        note = "" if status == "completed" else f" ({status} at {t[-1]:.0f} s)"
+        rows.append(f"| {n0} | ew{ew}{note} | {run.n_replicas} | {at(60)} / {at(120)} / {at(300)} | "
+                    f"{_fmt(half_time(t, mean), 0)} | {_fmt(paper_half_time(n0), 0)} | {b:.4g} | {cc:.3g} | "
+                    f"{pb - pc * n0:.4f} | {b - cc * n0:.4f} | {eng} | {run.manifest.get('wall_seconds', 0):.0f} |")
+    return "\n".join(rows)
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     data = Path(argv[0] if argv else Path(__file__).parent / "data")
@@ -260,6 +301,9 @@ def main(argv=None):
     mixed = sorted(p for p in data.glob("*.json") if not p.name.startswith("light_"))
     print("## Light-only series (paper's Fig. 4)\n")
     print(light_table(light))
+    extra = light_runs_table(data)
+    if extra:
+        print(extra)
     print("\n## Rows at the wall\n")
     print(rows_table(data))
     print("\n## Open choices ranked by kappa (N = 50 + 50)\n")
