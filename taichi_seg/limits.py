@@ -122,8 +122,8 @@ def check(cost: Cost, params, *, force: bool = False, seconds: float | None = No
             raise ConfigError(f"this run would hold {cost.replicas:.3g} replicas, past the limit of "
                               f"{MAX_REPLICAS}{hint}")
         if cost.steps > MAX_STEPS:
-            why = (f"dt = {cost.dt:.3g} s is collision_time / 50 from contact.stiffness = "
-                   f"{params.contact.stiffness:.3g} N/m" if params.numerics.dt == "auto"
+            why = (f"dt = {cost.dt:.3g} s is collision_time / {params.profile.dt_divisor:g} from contact.stiffness = "
+                   f"{params.stiffness:.3g} N/m" if params.numerics.dt == "auto"
                    else f"numerics.dt = {cost.dt:.3g} s")
             span = f"{seconds:.3g} s driven, " if seconds is not None else ""
             raise ConfigError(f"this run would take {cost.steps:.3g} time steps ({span}{why}), past the limit "

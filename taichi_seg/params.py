@@ -628,7 +628,8 @@ def load_params(name_or_path: str | Path = "c1", overrides: Mapping[str, Any] | 
     if missing:
         # no silent defaults: an empty or partial file would run the built-in values (a flat
         # plate under a hill scenario) without a word
-        what = "sets no parameters" if len(missing) == len(flat_dict(params)) else \
+        required = [k for k in flat_dict(params) if k not in OPTIONAL_KEYS]
+        what = "sets no parameters" if len(missing) == len(required) else \
             f"does not set {', '.join(missing[:3])}" + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")
         raise ConfigError(f"{path}: {what}; a parameter file must set every parameter "
                           f"(taichi_seg/configs/c2.toml lists them all)")

@@ -58,8 +58,13 @@ def test_explicit_stiffness_and_dt_win_over_the_profile():
 
 
 def test_explicit_stiffness_in_a_config_file_wins(tmp_path):
+    # a full parameter file (a file must set every parameter) with its own k and the fast profile
+    from taichi_seg.params import config_path
+
+    text = config_path("c2").read_text().replace('stiffness = "profile"', "stiffness = 3000.0")
+    text = text.replace('profile = "reference"', 'profile = "fast"')
     toml = tmp_path / "mine.toml"
-    toml.write_text('[contact]\nstiffness = 3000.0\n[numerics]\nprofile = "fast"\n')
+    toml.write_text(text)
     p = ts.load_params(toml)
     assert p.stiffness == 3000.0 and p.numerics.profile == "fast"
 

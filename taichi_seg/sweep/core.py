@@ -137,7 +137,7 @@ def plan_sweep(spec: SweepSpec) -> Plan:
         # one time step for every replica (MODEL.md 7: t_c / 50 of the stiffest-damped point)
         common["numerics.dt"] = float(min(p.dt for p in params))
         params = [p.with_overrides({"numerics.dt": common["numerics.dt"]}) for p in params]
-    _check_cost(spec, params, common["numerics.dt"] if "numerics.dt" in common else None)
+    _check_cost(spec, params, common["numerics.dt"] if "numerics.dt" in common else None, fixed)
     ids = [point_id(o) for o in overrides]
     seen = {}
     for i, pid in enumerate(ids):
@@ -148,12 +148,13 @@ def plan_sweep(spec: SweepSpec) -> Plan:
     return Plan(spec, overrides, values, ids, params, common, axis_keys)
 
 
-def _check_cost(spec: SweepSpec, params: list, dt) -> None:
-    """The whole sweep's sphere-steps and one batch's memory against :mod:`taichi_seg.limits`."""
+def _check_cost(spec: SweepSpec, params: list, dt, overrides) -> None:
+    """The whole sweep's sphere-steps and one batch's memory against :mod:`taichi_seg.limits`.
+    ``overrides``: the fixed overrides with a ``drive.gamma`` already turned into the amplitude."""
     from .. import limits
     from ..scenarios import resolve
 
-    plan = resolve(spec.scenario, seconds=spec.seconds, replicas=1, seed=spec.seed, overrides=dict(spec.overrides),
+    plan = resolve(spec.scenario, seconds=spec.seconds, replicas=1, seed=spec.seed, overrides=dict(overrides),
                    n_smooth=spec.n_smooth, n_rough=spec.n_rough, sample_every=spec.sample_every,
                    equilibration=spec.equilibration, snapshot_times=[], force=True)
     p = params[0]
