@@ -186,7 +186,8 @@ def light_table(files):
 
 
 ROWS = (("n100_base_e", "base", 0.1123), ("n100_W1.5x", "W1.5x", 0.16845), ("n100_W2x", "W2x", 0.2246),
-        ("n100_wide", "W3x", 0.3369), ("n30_narrow", "W/3", 0.03743), ("n30_k1e3", "W", 0.1123))
+        ("n100_wide", "W3x", 0.3369), ("n30_narrow", "W/3", 0.03743), ("n30_k1e3", "W", 0.1123),
+        ("n40_ew0.82", "G0.13ew0.82", 0.1123))
 
 RANK = (("n100_base_e", "base", "base (e = 0.90, nu = mean, walls, compact fill)"),
         ("n100_base_e", "e0.949", "sphere restitution e = sqrt(0.9)"),
