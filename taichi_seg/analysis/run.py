@@ -217,23 +217,19 @@ def _label_text(label: dict) -> str:
 
 
 # ---- C2: escape ---------------------------------------------------------------------------------
-def analyze_escape(run: RunData):
-    """Escape analysis of a hill run.
+def analyze_escape(run: RunData, anatomies: list | None = None):
+    """Escape analysis of a hill run; ``anatomies``: :func:`group_anatomies` of it, if already made.
 
     Returns (json-ready dict, {group key: {species: EnsembleFit}}, SharedEscapeFit or None).
     """
-    from .anatomy import compute as compute_anatomy
-
     t = run.time
     groups_out, fits = [], {}
-    record = run.anatomy()
-    climb = run.climb_ratio() if record is not None else float("nan")
-    for label, reps in _group_replicas(run.manifest, run.n_replicas):
+    anatomies = group_anatomies(run) if anatomies is None else anatomies
+    for i, (label, reps) in enumerate(_group_replicas(run.manifest, run.n_replicas)):
         per_species = {}
         entry = {"label": label, "replicas": reps, "species": {}}
-        if record is not None and np.shape(record["reach_hist"])[0] == run.n_replicas:
-            entry["anatomy"] = compute_anatomy(record, replicas=reps, climb=climb,
-                                               diameter=run.diameter).to_dict()
+        if anatomies:
+            entry["anatomy"] = anatomies[i].to_dict()
         for s in (0, 1):
             counts = run.n_left[reps, :, s]
             if not np.any(np.nan_to_num(counts[:, 0]) > 0):
@@ -278,7 +274,7 @@ def _separation(light, dark) -> np.ndarray:
         return dark.mean / dark.mean[0] - light.mean / light.mean[0]
 
 
-def _escape_figures(run: RunData, fits: dict, shared, formats) -> list[str]:
+def _escape_figures(run: RunData, fits: dict, shared, formats, anatomies: list = ()) -> list[str]:
     from .plots import new_figure, plot_escape_ensemble, plot_light_only, plot_paper_curve, save_figure
 
     written = []
@@ -302,23 +298,33 @@ def _escape_figures(run: RunData, fits: dict, shared, formats) -> list[str]:
             plot_paper_curve(p["b"], p["c"], per_species[0].n0, float(run.time[-1]), ax=ax)
         suffix = "" if len(fits) == 1 else f"_{i}"
         written += save_figure(fig, run.path / f"fig_escape{suffix}", formats)
-    written += _reach_figures(run, formats)
+    written += _reach_figures(run, anatomies, formats)
     return [p.name for p in written]
 
 
-def _reach_figures(run: RunData, formats) -> list:
-    """fig_reach[_i]: the reach distributions of each replica group (MODEL.md §13)."""
+def group_anatomies(run: RunData) -> list:
+    """The escape anatomy (MODEL.md §13) of each replica group of ``run``, in the order of its
+    groups; [] when the run has no (matching) ``anatomy.npz``."""
     from .anatomy import compute as compute_anatomy
-    from .plots import new_figure, plot_reach, save_figure
 
     record = run.anatomy()
     if record is None or np.shape(record["reach_hist"])[0] != run.n_replicas:
         return []
     climb = run.climb_ratio()
+    return [compute_anatomy(record, replicas=reps, climb=climb, diameter=run.diameter)
+            for _, reps in _group_replicas(run.manifest, run.n_replicas)]
+
+
+def _reach_figures(run: RunData, anatomies: list, formats) -> list:
+    """fig_reach[_i]: the reach distributions of each replica group (MODEL.md §13)."""
+    from .plots import new_figure, plot_reach, save_figure
+
+    if not anatomies:
+        return []
+    record = run.anatomy()
     groups = _group_replicas(run.manifest, run.n_replicas)
     written = []
-    for i, (label, reps) in enumerate(groups):
-        res = compute_anatomy(record, replicas=reps, climb=climb, diameter=run.diameter)
+    for i, ((label, reps), res) in enumerate(zip(groups, anatomies)):
         if res.light.excursions + res.dark.excursions == 0:
             continue
         fig, ax = new_figure(6, 4)
@@ -433,10 +439,11 @@ def analyze_run(run_dir, k: int = 6, figures: bool = True, formats=("png", "pdf"
         "kind": "escape" if run.has_hill else "mixing", "figures": [],
     }
     if run.has_hill:
-        esc, fits, shared = analyze_escape(run)
+        anatomies = group_anatomies(run)
+        esc, fits, shared = analyze_escape(run, anatomies)
         result["escape"] = esc
         if figures:
-            result["figures"] += _escape_figures(run, fits, shared, formats)
+            result["figures"] += _escape_figures(run, fits, shared, formats, anatomies)
     else:
         mixing, panels = analyze_mixing(run, k=k, n_perm=n_perm)
         result["mixing"] = mixing

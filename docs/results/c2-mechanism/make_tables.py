@@ -57,18 +57,6 @@ def _pm(v):
     return "–" if v is None else f"{v[0]:.2f}±{v[1]:.2f}"
 
 
-def probe_kappa(res, idx):
-    """P per excursion and ln P_d / ln P_l from the probe's excursion lists (pack edge xpack)."""
-    crest_d = 0.5 * 0.2873 / D
-    out = []
-    for k in (0, 1):
-        ex = np.concatenate([np.asarray(res["excursions"][r][k]) for r in idx]) if idx else np.array([])
-        n = len(ex)
-        cross = int((ex >= crest_d - 1e-9).sum())
-        out.append((n, cross, cross / n if n else math.nan))
-    return out, an.kappa_of(out[0][2], out[1][2])
-
-
 def probe_record(res, idx):
     """The probe's excursions (pack edge xpack, 50 Hz samples) as an anatomy record: reaches binned
     like the engine's, exposure = the integral of the count left of the crest."""
