@@ -1,0 +1,257 @@
+"""Tables and figures of the numerics convergence study (``study.py summarize``).
+
+Reads DIR/analytic.json and the run folders DIR/runs/<sys>-<tag>; writes into RESULTS:
+summary.json (every number), tables.md (the README's tables) and fig_c2_escape.png,
+fig_c1_mixing.png. Agreement with the reference (k = 1e4 m g/d, t_c/50), per observable:
+|mean - mean_ref| <= 2 sqrt(se^2 + se_ref^2), se the standard error over seeds (C2: 4, C1: 2;
+C1's per-seed values are time averages over 30-60 s, which tames the 2-seed se only partly).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from study import ORDER, REFERENCE, tag
+
+#: analytic metric -> (closed form / target, tolerance the test suite uses, how to read it)
+ANALYTIC = {
+    "T6_restitution_rel_err": (0.0, 5e-3, "T6 e/e_target - 1"),
+    "T7_v1_err_over_V": (0.0, 1.5e-2, "T7 (v1 - v1_th)/V"),
+    "T7_v2_err_over_V": (0.0, 1.5e-2, "T7 (v2 - v2_th)/V"),
+    "T7_ke_kept": (0.564, 1e-2, "T7 KE kept (0.564)"),
+    "T8_vf_err_over_V": (0.0, 1.5e-2, "T8 (v_f - (2-5e)V/7)/V"),
+    "T10_sliding_over_inelastic": (5.4, 0.27, "T10 sliding/inelastic (5.4)"),
+    "T10_total_loss": (0.29, 1.5e-2, "T10 total loss (0.29)"),
+    "T1_tstar_rel_err": (0.0, None, "T1 t*/t*_th - 1 (one step: dt/t*)"),
+    "T1_vf_rel_err": (0.0, 1e-9, "T1 v_f/(5/7 v0) - 1"),
+    "T3_drift_over_A_omega": (0.0, 1e-3, "T3 drift / (A omega)"),
+}
+C2_TIMES = (60.0, 120.0, 300.0)
+C1_WINDOW = (30.0, 60.0)
+
+
+def _mean_se(x) -> tuple[float, float]:
+    x = np.asarray([v for v in np.ravel(x) if np.isfinite(v)], float)
+    if len(x) == 0:
+        return float("nan"), float("nan")
+    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else float("nan")
+
+
+def _agree(a, ref) -> bool | None:
+    (m, s), (m0, s0) = a, ref
+    if not all(math.isfinite(v) for v in (m, m0)):
+        return None
+    tol = 2.0 * math.sqrt((s if math.isfinite(s) else 0.0) ** 2 + (s0 if math.isfinite(s0) else 0.0) ** 2)
+    return abs(m - m0) <= max(tol, 1e-12)
+
+
+def _timeseries(folder: Path):
+    from taichi_seg.analysis.run import read_timeseries
+
+    return read_timeseries(folder / "timeseries.csv")
+
+
+def _wall_s(out: Path, system: str) -> dict:
+    walls = {}
+    log = out / f"runs-{system}.log"
+    if log.exists():
+        for line in log.read_text().splitlines():
+            e = json.loads(line)
+            walls[e["tag"]] = walls.get(e["tag"], 0.0) + e["wall_s"]
+    return walls
+
+
+def _energy_residual(cols: dict) -> list[float]:
+    """max |work in - (change in energy + dissipation)| over time relative to the largest
+    |work done by the drive|, per replica (the books reset at t = 0)."""
+    e = cols["kinetic"] + cols["elastic"]
+    diss = sum(cols[c] for c in cols if c.startswith("diss_"))
+    res = cols["work_drive"] + cols["work_gravity"] - (e - e[:, :1]) - diss
+    scale = np.maximum(np.nanmax(np.abs(cols["work_drive"]), axis=1), 1e-300)
+    return (np.nanmax(np.abs(res), axis=1) / scale).tolist()
+
+
+def c2_point(folder: Path) -> dict:
+    from taichi_seg.analysis.run import group_anatomies, load_run
+
+    t, cols = _timeseries(folder)
+    out = {"folder": folder.name}
+    frac = {name: cols[f"n_left_{s}"] / cols[f"n_left_{s}"][:, :1] for s, name in (("smooth", "light"), ("rough", "dark"))}
+    for name, f in frac.items():
+        for tt in C2_TIMES:
+            j = int(np.argmin(np.abs(t - tt)))
+            out[f"{name}_left_{int(tt)}"] = _mean_se(f[:, j]) if abs(t[j] - tt) < 1.0 else (float("nan"),) * 2
+    a = json.loads((folder / "analysis.json").read_text())
+    fit = a["escape"]["groups"][0]["species"]["light"]["fit"]
+    out["fit_b"], out["fit_c"], out["fit_describes"] = fit["b"], fit["c"], fit["describes"]
+    # per-seed fits give the seed spread of b
+    rf = a["escape"]["groups"][0]["species"]["light"]["replica_fits"]
+    out["fit_b_seeds"] = _mean_se([f["b"] for f in rf])
+    an = group_anatomies(load_run(folder))
+    if an:
+        out["kappa"] = (an[0].kappa, an[0].kappa_low, an[0].kappa_high)
+        out["P_light"], out["P_dark"] = an[0].light.probability, an[0].dark.probability
+        out["regime"] = an[0].regime
+    out["energy_residual"] = max(_energy_residual(cols))
+    out["curve"] = {name: [[float(tt), *_mean_se(f[:, j])] for j, tt in enumerate(t)] for name, f in frac.items()}
+    return out
+
+
+def c1_point(folder: Path) -> dict:
+    from taichi_seg.params import params_from_dict
+    from taichi_seg.analysis.neighbours import NeighbourStats
+    from taichi_seg.analysis.run import load_run
+    from taichi_seg.scenarios.builders import max_overlap
+
+    run = load_run(folder)
+    snaps = run.snapshots()
+    man = json.loads((folder / "manifest.json").read_text())
+    p = params_from_dict(run.params, str(folder / "manifest.json"))
+    m, inertia = p.spheres.mass, p.spheres.inertia
+    times = np.asarray(snaps["time"], float)
+    pos, vel, w = snaps["position"], snaps["velocity"], snaps["angular_velocity"]
+    spc, rolling, active = snaps["species"], snaps["rolling"], snaps["active"]
+    n_s, n_rep = pos.shape[:2]
+    series = {k: np.full((n_rep, n_s), np.nan) for k in ("ke_light", "ke_dark", "rolling", "mixing", "overlap")}
+    for i in range(n_s):
+        ov = max_overlap(pos[i], active[i], p)
+        for r in range(n_rep):
+            a = active[i, r]
+            ke = 0.5 * m * (vel[i, r] ** 2).sum(-1) + 0.5 * inertia * (w[i, r] ** 2).sum(-1)
+            for s, name in ((0, "ke_light"), (1, "ke_dark")):
+                sel = a & (spc[i, r] == s)
+                series[name][r, i] = ke[sel].mean() / (m * 9.81 * p.spheres.diameter)
+            series["rolling"][r, i] = rolling[i, r][a].mean()
+            st = NeighbourStats(6).compute(pos[i, r], np.where(a, spc[i, r], -1), box=run.box)
+            series["mixing"][r, i] = st.mixing_index
+            series["overlap"][r, i] = ov[r]
+    win = (times >= C1_WINDOW[0] - 1e-6) & (times <= C1_WINDOW[1] + 1e-6)
+    if not win.any():  # a short (test) run: its second half
+        win = times >= 0.5 * times[-1]
+    out = {"folder": folder.name, "times": times.tolist(), "manifest_status": man.get("status")}
+    for k, v in series.items():
+        per_seed = np.nanmax(v[:, win], axis=1) if k == "overlap" else np.nanmean(v[:, win], axis=1)
+        out[k] = _mean_se(per_seed)
+        out[f"{k}_series"] = np.nanmean(v, axis=0).tolist()
+    out["mixing_end"] = _mean_se(series["mixing"][:, -1])
+    _, cols = _timeseries(folder)
+    out["energy_residual"] = max(_energy_residual(cols))
+    return out
+
+
+def _fmt(ms, digits=3) -> str:
+    m, s = ms
+    if not math.isfinite(m):
+        return "–"
+    return f"{m:.{digits}g} ± {s:.1g}" if math.isfinite(s) else f"{m:.{digits}g}"
+
+
+def summarize(out: Path, results: Path) -> None:
+    results.mkdir(parents=True, exist_ok=True)
+    summary = {"reference": {"k_mgd": REFERENCE[0], "divisor": REFERENCE[1]}, "analytic": [], "c2": {}, "c1": {}}
+    lines = []
+    a_path = out / "analytic.json"
+    if a_path.exists():
+        rows = {(r["k_mgd"], r["divisor"]): r for r in json.loads(a_path.read_text())}
+        summary["analytic"] = list(rows.values())
+        lines += ["### Analytic cases (MODEL.md §11): value at each k [m g/d] and dt = t_c / divisor", "",
+                  "| case | target | test tolerance | " + " | ".join(f"{k:.0e}, /{d:.0f}" for k, d in ORDER if (k, d) in rows) + " |",
+                  "|---|---|---|" + "---|" * sum((k, d) in rows for k, d in ORDER)]
+        for key, (target, tol, label) in ANALYTIC.items():
+            cells = []
+            for kd in ORDER:
+                if kd not in rows:
+                    continue
+                v = rows[kd][key]
+                if key == "T1_tstar_rel_err":
+                    ok = abs(v) <= 1.01 * rows[kd]["dt"] / (2 * 0.1 / (7 * 0.1 * 9.81))
+                else:
+                    ok = abs(v - target) <= tol
+                cells.append(f"{v:.3g}{'' if ok else ' ✗'}")
+            lines.append(f"| {label} | {target:g} | {'1 step' if tol is None else f'{tol:g}'} | " + " | ".join(cells) + " |")
+        lines += ["", "✗: outside the tolerance the test suite holds the reference to.", ""]
+
+    for system, point in (("c2", c2_point), ("c1", c1_point)):
+        walls = _wall_s(out, system)
+        pts = {}
+        for kd in ORDER:
+            f = out / "runs" / f"{system}-{tag(*kd)}"
+            if f.exists() and (f / "analysis.json").exists():
+                try:
+                    st = json.loads((f / "manifest.json").read_text()).get("status")
+                    if st != "completed":
+                        continue
+                    pts[kd] = point(f)
+                    pts[kd]["wall_s"] = walls.get(tag(*kd))
+                except Exception as exc:  # noqa: BLE001 - a broken folder is reported, not fatal
+                    pts[kd] = {"error": repr(exc)}
+        summary[system] = {tag(*kd): v for kd, v in pts.items()}
+        if REFERENCE not in pts or "error" in pts[REFERENCE]:
+            lines += [f"### {system.upper()}: reference not finished yet ({len(pts)} points done)", ""]
+            continue
+        ref = pts[REFERENCE]
+        if system == "c2":
+            keys = [f"{s}_left_{int(t)}" for s in ("light", "dark") for t in C2_TIMES] + ["fit_b_seeds"]
+            lines += ["### C2 (paper's parameters, 50 + 50, 4 seeds, 300 s): mean ± se over seeds", "",
+                      "| k [m g/d] | dt | " + " | ".join(keys) + " | kappa [16-84 %] | energy residual | wall [s] | agrees |",
+                      "|---" * (len(keys) + 6) + "|"]
+        else:
+            keys = ["ke_light", "ke_dark", "rolling", "mixing", "mixing_end", "overlap"]
+            lines += ["### C1 (2000 spheres, 2 seeds, 60 s): 30-60 s averages (overlap: max), mean ± se over seeds", "",
+                      "| k [m g/d] | dt | KE light [m g d] | KE dark [m g d] | fraction rolling | mixing index | mixing at 60 s | max overlap [d] | energy residual | wall [s] | agrees |",
+                      "|---" * 11 + "|"]
+        for kd in ORDER:
+            if kd not in pts:
+                continue
+            v = pts[kd]
+            if "error" in v:
+                lines.append(f"| {kd[0]:.0e} | t_c/{kd[1]:.0f} | error: {v['error']} |")
+                continue
+            agree = {k: _agree(v[k], ref[k]) for k in keys if k != "overlap"}
+            v["agrees"] = agree
+            bad = [k for k, ok in agree.items() if ok is False]
+            verdict = "reference" if kd == REFERENCE else ("yes" if not bad else "no: " + ", ".join(bad))
+            cells = [_fmt(v[k]) for k in keys]
+            if system == "c2":
+                kap = v.get("kappa")
+                cells.append(f"{kap[0]:.2f} [{kap[1]:.2f}-{kap[2]:.2f}]" if kap else "–")
+            cells += [f"{v['energy_residual']:.1e}", f"{v['wall_s']:.0f}" if v.get("wall_s") else "–", verdict]
+            lines.append(f"| {kd[0]:.0e} | t_c/{kd[1]:.0f} | " + " | ".join(cells) + " |")
+        lines.append("")
+        _figure(system, pts, results)
+
+    (results / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+    (results / "tables.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+def _figure(system: str, pts: dict, results: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    for kd, v in pts.items():
+        if "error" in v:
+            continue
+        style = dict(lw=2.5, color="k") if kd == REFERENCE else dict(lw=1)
+        lab = f"k {kd[0]:.0e}, t_c/{kd[1]:.0f}"
+        if system == "c2":
+            for ax, name in zip(axes, ("light", "dark")):
+                c = np.array(v["curve"][name])
+                ax.plot(c[:, 0], c[:, 1], label=lab, **style)
+                ax.set(xlabel="t [s]", ylabel=f"{name} fraction left", title=f"C2 {name}")
+        else:
+            t = np.array(v["times"])
+            axes[0].plot(t, v["mixing_series"], label=lab, **style)
+            axes[0].set(xlabel="t [s]", ylabel="mixing index", title="C1 mixing (seed mean)")
+            axes[1].plot(t, v["ke_light_series"], label=lab, **style)
+            axes[1].set(xlabel="t [s]", ylabel="KE per light sphere [m g d]", title="C1 light kinetic energy")
+    axes[0].legend(fontsize=7)
+    fig.savefig(results / f"fig_{system}_{'escape' if system == 'c2' else 'mixing'}.png", dpi=110)
+    plt.close(fig)
