@@ -166,6 +166,33 @@ def test_reproduce_with_fake_runner_agrees(tmp_path):
     assert "paper/c2/fig_escape.png" in text
 
 
+def test_shipped_second_column_runs_c2_rows_on_c2_dilute(tmp_path):
+    """The shipped second column (scenarios/second_column.json) swaps the C2 rows, variants
+    included, onto the c2-dilute scenario and names itself in the report (no 'calibrated')."""
+    from taichi_seg.analysis.commands import SHIPPED_CALIBRATION
+    from taichi_seg.analysis.report import load_calibration
+
+    cal = load_calibration(SHIPPED_CALIBRATION)
+    assert cal["scenarios"] == {"c2": "c2-dilute"}
+    calls = []
+    text = reproduce(tmp_path / "rep", size="quick", runner=fake_runner(True, calls), calibration=cal,
+                     log=lambda m: None, formats=("png",)).read_text()
+    second = calls[len(PLANS["quick"]):]
+    assert [(c[0], c[1]) for c in second] == [
+        ("c2-dilute" if s.scenario == "c2" else s.scenario, s.variant) for s in PLANS["quick"]]
+    assert all(c[2]["overrides"]["contact.wall_restitution"] == 0.82 for c in second)
+    assert "ours (dilute: c2-dilute" in text and "`c2` -> `c2-dilute`" in text
+
+
+def test_second_column_file_with_bad_scenarios_is_a_clear_error(tmp_path):
+    from taichi_seg.analysis.report import load_calibration
+
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"overrides": {}, "scenarios": {"c2": 3}}')
+    with pytest.raises(TaichiSegError, match="'scenarios' must map"):
+        load_calibration(bad)
+
+
 def test_report_says_where_we_differ(tmp_path):
     runs = {"c2": synthetic_c2_run(tmp_path / "c2", dark_rate=0.01, every=10.0)}   # dark escapes too
     text = write_report(tmp_path / "out", runs).read_text()

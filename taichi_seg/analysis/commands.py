@@ -15,8 +15,10 @@ from pathlib import Path
 from ..errors import TaichiSegError
 from ..params import PROFILE_HELP, PROFILES
 
-#: The calibration result shipped with the package (written by ``taichi-seg calibrate c2``).
-SHIPPED_CALIBRATION = Path(__file__).resolve().parent.parent / "sweep" / "calibration_result.json"
+#: The second column shipped with the package: the c2-dilute regime (docs/results/c2-mechanism/).
+#: The calibration search's best point (``sweep/calibration_result.json``) does not match the
+#: paper and stays available with ``--calibrated``.
+SHIPPED_CALIBRATION = Path(__file__).resolve().parent.parent / "scenarios" / "second_column.json"
 
 
 def _summary(result: dict) -> list[str]:
@@ -105,10 +107,12 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--profile", choices=tuple(PROFILES), help=PROFILE_HELP + " (none: the configs')")
     p.add_argument("--out", help="folder for the runs and report.md (default recordings/reproduce-<UTC time>)")
     p.add_argument("--calibrated", metavar="FILE",
-                   help='JSON {"name", "how", "overrides": {dotted key: value}}: also run this parameter set '
-                        "as a second column")
+                   help='JSON {"name", "how", "overrides": {dotted key: value}, "scenarios": {"c2": NAME}}: '
+                        "run this parameter set (and scenarios) as the second column (default: the shipped "
+                        "c2-dilute column, taichi_seg/scenarios/second_column.json; the calibration search's "
+                        "best point is taichi_seg/sweep/calibration_result.json)")
     p.add_argument("--no-calibrated", action="store_true",
-                   help="skip the calibrated column (default: use the shipped calibration result)")
+                   help="skip the second column (only the paper's parameters)")
     p.add_argument("--workers", type=int, default=2,
                    help="runs at once, each in its own process (default 2: one per core here)")
     p.add_argument("--quiet", action="store_true",

@@ -31,7 +31,7 @@ import math
 import signal
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable, Mapping
@@ -359,7 +359,8 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
     sets = [("paper parameters", dict(runs))]
     if calibrated_runs or any(k.startswith("calibrated/") for k in missing):
         name = (calibration or {}).get("name", "calibrated")
-        sets.append((f"calibrated: {name}", dict(calibrated_runs or {})))
+        kind = (calibration or {}).get("kind", "calibrated")
+        sets.append((f"{kind}: {name}", dict(calibrated_runs or {})))
     analyses, errors = [], []
     for label, rs in sets:
         an = {}
@@ -424,9 +425,12 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
     lines.append("")
     if calibrated_runs or len(sets) > 1:
         cal = calibration or {}
-        lines += ["## Calibrated parameter set", "", f"Name: {cal.get('name', 'calibrated')}.",
+        lines += [f"## Second column: {cal.get('kind', 'calibrated')} set", "", f"Name: {cal.get('name', 'calibrated')}.",
                   f"How it was found: {cal.get('how', 'not stated')}.", "",
                   "Overrides (dotted keys, SI units): `" + json.dumps(cal.get("overrides", {}), sort_keys=True) + "`", ""]
+        if cal.get("scenarios"):
+            lines += ["Scenarios run instead of the paper's: " + ", ".join(
+                f"`{a}` -> `{b}`" for a, b in sorted(cal["scenarios"].items())) + "", ""]
     else:
         lines += ["## Calibrated parameter set", "", "None given (`--calibrated FILE`); only the paper's "
                   "stated parameters were run.", ""]
@@ -489,7 +493,9 @@ def _relative(target: Path, start: Path) -> str:
 
 # ---- running the study ------------------------------------------------------------------------
 def load_calibration(path) -> dict:
-    """Read a calibration file: JSON ``{"name", "how", "overrides": {dotted key: value}}``.
+    """Read a second-column file: JSON ``{"name", "how", "overrides": {dotted key: value},
+    "scenarios": {paper scenario: scenario to run instead}}`` ("scenarios" optional; e.g.
+    ``{"c2": "c2-dilute"}`` runs the C2 rows, variants included, on that scenario).
 
     A JSON object without "overrides" is taken as the overrides themselves.
     """
@@ -504,6 +510,9 @@ def load_calibration(path) -> dict:
         data = {"name": path.stem, "how": "not stated in the file", "overrides": data}
     if not isinstance(data["overrides"], dict):
         raise TaichiSegError(f"{path}: 'overrides' must be an object of dotted keys")
+    swaps = data.get("scenarios", {})
+    if not isinstance(swaps, dict) or not all(isinstance(v, str) for v in swaps.values()):
+        raise TaichiSegError(f"{path}: 'scenarios' must map scenario names to scenario names")
     data.setdefault("name", path.stem)
     data.setdefault("how", "not stated in the file")
     return data
@@ -776,9 +785,12 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
         notes.append(f"Numerics profile: `{profile}` (each run's manifest records its resolved k and dt).")
     notes += [f"Run {_describe(s)}" for s in PLANS[size]]
     sets = [("paper", {})] + ([("calibrated", dict(calibration.get("overrides", {})))] if calibration else [])
+    swaps = dict((calibration or {}).get("scenarios", {}))
     jobs = []
     for label, cal_overrides in sets:
         for spec in PLANS[size]:
+            if label == "calibrated" and spec.scenario in swaps:
+                spec = replace(spec, scenario=swaps[spec.scenario])
             kwargs = dict(spec.kwargs)
             extra = {k: v for k, v in cal_overrides.items() if not (spec.key == "c1" and k.startswith("hill."))}
             if profile is not None:
@@ -787,7 +799,8 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
                 kwargs["overrides"] = {**kwargs.get("overrides", {}), **extra}
             jobs.append((f"{label}/{spec.key}", label, spec, kwargs, out_dir / label / spec.key))
     _check_settings(out_dir, {"size": size, "arch": arch, "profile": profile,
-                              "runs": {jid: kwargs for jid, _, _, kwargs, _ in jobs}})
+                              "runs": {jid: kwargs for jid, _, _, kwargs, _ in jobs},
+                              **({"scenarios": swaps} if swaps else {})})
     made: dict[str, dict[str, Path]] = {label: {} for label, _ in sets}
     failures: dict[str, str] = {}
     states = {jid: job_state(folder) for jid, _, _, _, folder in jobs}
