@@ -102,6 +102,11 @@ def test_analyze_c1_run_mixing(tmp_path):
     assert idx[0] < 0.1 and np.all(np.diff(idx[:6]) > -0.1)
     for name in ("fig_c1_panels.png", "fig_c1_panels.pdf", "fig_mixing_index.png"):
         assert (folder / name).exists()
+    # structure (analysis/structure.py): the synthetic pack is a lattice whose colours are swapped,
+    # so its order stays while the colours mix
+    st = data["structure"]
+    assert np.shape(st["psi6_local"]) == np.shape(st["msd_light"]) == (1, len(st["times"]))
+    assert np.nanmin(st["psi6_local"]) > 0.8
 
 
 def test_panel_times_scale_for_short_runs():

@@ -447,6 +447,11 @@ def analyze_run(run_dir, k: int = 6, figures: bool = True, formats=("png", "pdf"
     else:
         mixing, panels = analyze_mixing(run, k=k, n_perm=n_perm)
         result["mixing"] = mixing
+        snaps = run.snapshots()
+        if snaps is not None and run.diameter:
+            from .structure import structure_series
+
+            result["structure"] = structure_series(snaps, run.diameter, box=run.box)
         if figures:
             result["figures"] += _mixing_figures(run, mixing, panels, formats)
     result = _jsonable(result)
