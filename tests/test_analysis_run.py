@@ -184,9 +184,11 @@ def test_shipped_second_column_runs_c2_rows_on_c2_dilute(tmp_path):
                      log=lambda m: None, formats=("png",)).read_text()
     second = calls[len(PLANS["quick"]):]
     assert [(c[0], c[1]) for c in second] == [
-        ("c2-dilute" if s.scenario == "c2" else s.scenario, s.variant) for s in PLANS["quick"]]
+        ("c2-dilute" if s.scenario == "c2" else s.scenario, s.variant) for s in PLANS["quick"] if s.key != "c1"]
     assert all(c[2]["overrides"]["contact.wall_restitution"] == 0.82 for c in second)
     assert "ours (dilute: c2-dilute" in text and "`c2` -> `c2-dilute`" in text
+    c1_row = next(line for line in text.splitlines() if line.startswith("| C1 "))
+    assert c1_row.rstrip(" |").endswith("not measured | n/a")
 
 
 def test_second_column_file_with_bad_scenarios_is_a_clear_error(tmp_path):
@@ -195,6 +197,9 @@ def test_second_column_file_with_bad_scenarios_is_a_clear_error(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text('{"overrides": {}, "scenarios": {"c2": 3}}')
     with pytest.raises(TaichiSegError, match="'scenarios' must map"):
+        load_calibration(bad)
+    bad.write_text('{"overrides": {}, "only": ["c3"]}')
+    with pytest.raises(TaichiSegError, match="'only' must list runs among c1, c2"):
         load_calibration(bad)
 
 

@@ -74,7 +74,8 @@ def _c1_quick_box(scale_area: float) -> dict:
 #: files' defaults); ``quick`` is meant to finish in ~15 min on 2 CPU cores; ``tiny`` is a smoke test.
 PLANS: dict[str, tuple[RunSpec, ...]] = {
     "full": (
-        RunSpec("c1", "c1"),
+        # two seeds (the paper shows one run); a snapshot a minute to watch the structure
+        RunSpec("c1", "c1", kwargs=dict(replicas=2, snapshot_times=[30.0] + [60.0 * i for i in range(1, 17)])),
         RunSpec("c2", "c2"),
         RunSpec("c2-light", "c2-light"),
         RunSpec("c2-no-sliding", "c2", "no-sliding"),
@@ -494,8 +495,9 @@ def _relative(target: Path, start: Path) -> str:
 # ---- running the study ------------------------------------------------------------------------
 def load_calibration(path) -> dict:
     """Read a second-column file: JSON ``{"name", "how", "overrides": {dotted key: value},
-    "scenarios": {paper scenario: scenario to run instead}}`` ("scenarios" optional; e.g.
-    ``{"c2": "c2-dilute"}`` runs the C2 rows, variants included, on that scenario).
+    "scenarios": {paper scenario: scenario to run instead}, "only": [run keys]}`` ("scenarios"
+    optional, e.g. ``{"c2": "c2-dilute"}`` runs the C2 rows, variants included, on that scenario;
+    "only" optional: the runs of the column, the others say "not measured").
 
     A JSON object without "overrides" is taken as the overrides themselves.
     """
@@ -513,6 +515,10 @@ def load_calibration(path) -> dict:
     swaps = data.get("scenarios", {})
     if not isinstance(swaps, dict) or not all(isinstance(v, str) for v in swaps.values()):
         raise TaichiSegError(f"{path}: 'scenarios' must map scenario names to scenario names")
+    only = data.get("only")
+    known = {spec.key for plan in PLANS.values() for spec in plan}
+    if only is not None and (not isinstance(only, list) or not set(only) <= known):
+        raise TaichiSegError(f"{path}: 'only' must list runs among {', '.join(sorted(known))}")
     data.setdefault("name", path.stem)
     data.setdefault("how", "not stated in the file")
     return data
@@ -786,9 +792,12 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
     notes += [f"Run {_describe(s)}" for s in PLANS[size]]
     sets = [("paper", {})] + ([("calibrated", dict(calibration.get("overrides", {})))] if calibration else [])
     swaps = dict((calibration or {}).get("scenarios", {}))
+    only = (calibration or {}).get("only")
     jobs = []
     for label, cal_overrides in sets:
         for spec in PLANS[size]:
+            if label == "calibrated" and only is not None and spec.key not in only:
+                continue
             if label == "calibrated" and spec.scenario in swaps:
                 spec = replace(spec, scenario=swaps[spec.scenario])
             kwargs = dict(spec.kwargs)
