@@ -8,6 +8,7 @@ taichi_seg.recording.run_scenario.
 
 import argparse
 import json
+import re
 import sys
 
 import numpy as np
@@ -201,6 +202,28 @@ def test_second_column_file_with_bad_scenarios_is_a_clear_error(tmp_path):
     bad.write_text('{"overrides": {}, "only": ["c3"]}')
     with pytest.raises(TaichiSegError, match="'only' must list runs among c1, c2"):
         load_calibration(bad)
+
+
+def test_gallery_walks_through_the_papers_figures_with_small_files(tmp_path):
+    """reproduce --gallery (analysis/gallery.py): README in the paper's order with our figures, the
+    report's verdict rows and provenance; only the small files of each run, C1 panels as float32."""
+    from taichi_seg.analysis.gallery import write_gallery
+
+    rep = tmp_path / "rep"
+    reproduce(rep, size="quick", runner=fake_runner(True), log=lambda m: None, formats=("png",))
+    readme = write_gallery(rep, tmp_path / "gallery", command="taichi-seg reproduce --quick --gallery g")
+    text = readme.read_text()
+    heads = [line for line in text.splitlines() if line.startswith("## ")]
+    assert heads[0] == "## Verdicts (from report.md)"
+    assert [h.split(":")[0] for h in heads[1:4]] == ["## Fig. 2 and C1", "## Fig. 3 and C2", "## Fig. 4"]
+    assert "| C2 fitted b [1/s]" in text and "0.01737" in text and "`taichi-seg reproduce --quick --gallery g`" in text
+    g = tmp_path / "gallery"
+    assert (g / "paper" / "c2" / "fig_escape.png").exists() and not list(g.rglob("*.pdf"))
+    assert not (g / "paper" / "c2" / "checkpoints").exists() and not list(g.rglob("snapshots.npz"))
+    with np.load(g / "paper" / "c1" / "snapshots_panels.npz") as z:
+        assert z["position"].dtype == np.float32 and len(z["time"]) == 3
+    for link in re.findall(r"\]\(([^)]+\.png)\)", text):
+        assert (g / link).exists(), link
 
 
 def test_report_says_where_we_differ(tmp_path):

@@ -8,6 +8,7 @@ short summary. ``reproduce`` runs c1, c2, c2-light and both ablations through th
 
 from __future__ import annotations
 
+import shlex
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
@@ -74,6 +75,12 @@ def cmd_reproduce(args) -> int:
                        progress=not args.quiet and args.workers == 1, profile=args.profile,
                        log=log)
     print(report)
+    if args.gallery:
+        from .gallery import write_gallery
+
+        readme = write_gallery(out, args.gallery, command="taichi-seg " + " ".join(
+            shlex.quote(a) for a in sys.argv[1:]))
+        log(f"reproduce: gallery in {readme}")
     return 0
 
 
@@ -113,6 +120,9 @@ def add_subcommands(subparsers) -> None:
                         "best point is taichi_seg/sweep/calibration_result.json)")
     p.add_argument("--no-calibrated", action="store_true",
                    help="skip the second column (only the paper's parameters)")
+    p.add_argument("--gallery", metavar="DIR",
+                   help="also write the gallery (README.md walking through the paper's figures, with the "
+                        "small files a reader needs) into DIR, e.g. docs/results/paper")
     p.add_argument("--workers", type=int, default=2,
                    help="runs at once, each in its own process (default 2: one per core here)")
     p.add_argument("--quiet", action="store_true",
