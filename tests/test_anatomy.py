@@ -121,7 +121,7 @@ def test_lone_sphere_excursions_counted_exactly():
     # weak drive: out, back, off the wall, out again; a coarse step keeps the replay cheap
     sim, p = _lone(speed=0.12, amplitude=0.008, dt=2.5e-4, margin=1.5)
     xs = []
-    sim.run(7.0, callback=lambda s: xs.append(float(s.x.to_numpy()[0, 0, 0])), every=sim.dt)
+    sim.run(7.0, callback=lambda s: xs.append(float(s.x[0, 0][0])), every=sim.dt)
     rec = sim.anatomy()
     x0, dx = p.layer_edge
     expect = _replay(xs, x0 + dx * 1, p.crest_x, rec["bin_width"])
@@ -140,22 +140,22 @@ def test_crossing_counted_once_and_out_of_play():
 
 
 def test_anatomy_same_in_every_mode_and_resumes_bitwise():
-    out = {}
-    for mode in ("serial", "particles"):
-        sim, _ = _lone(mode=mode, n=4, speed=0.2)
-        sim.run(1.5)
-        out[mode] = sim.anatomy()
-    for key in ("reach_hist", "exposure", "in_play"):
-        np.testing.assert_array_equal(out["serial"][key], out["particles"][key])
+    # three Simulations (each compiles its kernels): a serial run cut in two, its resumed second
+    # half, and the same steps in mode "particles"
     a, _ = _lone(n=4, speed=0.2)
-    a.run(0.75)
+    half = int(round(0.4 / a.dt))
+    a.step(half)
     state = a.get_state()
-    a.run(0.75)
+    a.step(half)
     b, _ = _lone(n=4, speed=0.2)
     b.load_state(state)
-    b.run(0.75)
-    for key in ("reach_hist", "exposure", "in_play"):
-        np.testing.assert_array_equal(a.anatomy()[key], b.anatomy()[key])
+    b.step(half)
+    c, _ = _lone(mode="particles", n=4, speed=0.2)
+    c.step(2 * half)
+    assert a.anatomy()["reach_hist"].sum() >= 2, "the comparison needs finished excursions"
+    for other in (b, c):
+        for key in ("reach_hist", "exposure", "in_play"):
+            np.testing.assert_array_equal(a.anatomy()[key], other.anatomy()[key])
 
 
 # ---- hill foot (MODEL.md §6.1) --------------------------------------------------------------------

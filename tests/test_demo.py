@@ -5,8 +5,10 @@ import subprocess
 import sys
 
 import imageio.v3 as iio
+import pytest
 
 
+@pytest.mark.slow  # ~50 s: the whole demo (CI runs it in the slow pass)
 def test_demo_quick_writes_runs_movies_and_figures(tmp_path):
     out = tmp_path / "demo"
     proc = subprocess.run([sys.executable, "-m", "taichi_seg", "demo", "--quick", "--quiet", "--out", str(out)],

@@ -142,6 +142,7 @@ def test_a_run_that_failed_for_a_reason_is_reported_not_rerun(tmp_path):
     assert "run paper/c2-light could not be made: failed in an earlier attempt: stability guard" in text
 
 
+@pytest.mark.slow  # ~25 s: compiles and times both scenarios (CI runs it in the slow pass)
 def test_measure_speed_on_the_engine():
     pytest.importorskip("taichi")
     items = [(s, s.kwargs) for s in PLANS["tiny"][:2]]

@@ -136,6 +136,7 @@ def test_equilibration_is_frictionless_and_undriven():
     assert q.hill.height == p.hill.height  # the slope stays on
 
 
+@pytest.mark.slow  # ~25 s: equilibrates the full 2000-sphere C1 (CI runs it in the slow pass)
 def test_c1_overlaps_below_guard_after_equilibration():
     """A tenth of C1 (200 spheres, same cover) settles 0.3 s on the engine without tripping the guard."""
     pytest.importorskip("taichi")

@@ -21,7 +21,9 @@ def test_t1_slide_to_roll_at_five_sevenths():
     t_star = 2 * v0 / (7 * mu_k * G)
     x0 = 0.05
     e0 = sim.snapshot().kinetic[0]
-    steps = 0
+    steps = int(0.95 * t_star / dt)  # still sliding: step there in one launch, then one by one
+    sim.step(steps)
+    assert not sim.snapshot().rolling[0, 0], "rolled before 0.95 t*"
     while not sim.snapshot().rolling[0, 0]:
         sim.step(1)
         steps += 1

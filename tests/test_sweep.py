@@ -146,6 +146,7 @@ def test_tiny_sweep_end_to_end_and_resume(tmp_path):
         run_sweep(tiny_spec(seconds=0.3), out, CountingExecutor(), log=lambda s: None)
 
 
+@pytest.mark.slow  # ~55 s: starts a dask LocalCluster (CI runs it in the slow pass)
 @pytest.mark.skipif(not dask_available(), reason="dask.distributed is not installed (pip install 'taichi-seg[cluster]')")
 def test_dask_local_cluster_two_workers(tmp_path):
     spec = tiny_spec(axes=(parse_axis("drive.gamma=0.12,0.14"),), seeds=1)
