@@ -61,3 +61,21 @@ def random_pack(n, box, d, rng, fill_x=1.0, spacing=1.02):
 
 
 G = GRAVITY
+
+
+def impact_parameter_sweep(params, n_b, speed):
+    """T10 (MODEL.md 11): one replica per impact parameter b in [0, d) (midpoint rule), a rolling
+    sphere at ``speed`` [m/s] heading for a resting one; returns the Simulation, books reset."""
+    d, r = params.spheres.diameter, params.spheres.radius
+    b = (np.arange(n_b) + 0.5) / n_b * d
+    pos = np.zeros((n_b, 2, 2))
+    pos[:, 0] = np.stack([0.1 - np.sqrt(d**2 - b**2) - 1e-5, 0.05 - b], axis=1)
+    pos[:, 1] = (0.1, 0.05)
+    vel = np.zeros((n_b, 2, 2))
+    vel[:, 0, 0] = speed
+    spin = np.zeros((n_b, 2, 3))
+    spin[:, 0] = rolling_spin((speed, 0.0), r)
+    sim = ts.Simulation(params, np.zeros((n_b, 2), int))
+    sim.set_state(position=pos, velocity=vel, angular_velocity=spin, rolling=np.ones((n_b, 2), bool))
+    sim.reset_energy_books()
+    return sim

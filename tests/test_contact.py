@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from engine_helpers import flat, frictionless, pair, rolling_spin, single
+from engine_helpers import flat, frictionless, impact_parameter_sweep, pair, rolling_spin, single
 
 D = 4.05e-3  # sphere diameter of the shipped configs [m]
 
@@ -148,22 +148,8 @@ def test_t10_sliding_losses_dominate_averaged_over_impact_parameter():
     PB00 measured 5-6x) and 29 % of the energy goes in all. One replica per impact parameter
     (midpoint rule, 24 values); smooth spheres (nu_k = 0), as in the analytic average.
     Tolerance 5 %: finite contact time and the midpoint rule."""
-    import taichi_seg as ts
-
-    n_b, big_v = 24, 0.10
     p = flat({"species.smooth.mu_r": 0.0, "contact.sphere_friction": 0.0})
-    r = p.spheres.radius
-    b = (np.arange(n_b) + 0.5) / n_b * D
-    pos = np.zeros((n_b, 2, 2))
-    pos[:, 0] = np.stack([0.1 - np.sqrt(D**2 - b**2) - 1e-5, 0.05 - b], axis=1)
-    pos[:, 1] = (0.1, 0.05)
-    vel = np.zeros((n_b, 2, 2))
-    vel[:, 0, 0] = big_v
-    spin = np.zeros((n_b, 2, 3))
-    spin[:, 0] = rolling_spin((big_v, 0.0), r)
-    sim = ts.Simulation(p, np.zeros((n_b, 2), int))
-    sim.set_state(position=pos, velocity=vel, angular_velocity=spin, rolling=np.ones((n_b, 2), bool))
-    sim.reset_energy_books()
+    sim = impact_parameter_sweep(p, 24, 0.10)
     e0 = sim.snapshot().kinetic
     sim.run(0.2)
     s = sim.snapshot()

@@ -61,7 +61,7 @@ def tag(k_mgd: float, divisor: float) -> str:
 def _analytic_point(k_mgd: float, divisor: float) -> dict:
     sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
     import taichi_seg as ts
-    from engine_helpers import G, flat, frictionless, pair, rolling_spin, single
+    from engine_helpers import G, flat, frictionless, impact_parameter_sweep, pair, rolling_spin, single
 
     k, _ = numerics(k_mgd, divisor, "c1")
 
@@ -116,19 +116,8 @@ def _analytic_point(k_mgd: float, divisor: float) -> dict:
     out["T8_vf_err_over_V"] = (sim.snapshot().velocity[0, 0, 0] - (2 - 5 * e) * big_v / 7) / big_v
 
     # T10: T7 averaged over the impact parameter (24 replicas, midpoint rule)
-    n_b = 24
     p = flat(with_numerics({"species.smooth.mu_r": 0.0, "contact.sphere_friction": 0.0}))
-    b = (np.arange(n_b) + 0.5) / n_b * d
-    pos = np.zeros((n_b, 2, 2))
-    pos[:, 0] = np.stack([0.1 - np.sqrt(d**2 - b**2) - 1e-5, 0.05 - b], axis=1)
-    pos[:, 1] = (0.1, 0.05)
-    vel = np.zeros((n_b, 2, 2))
-    vel[:, 0, 0] = big_v
-    spin = np.zeros((n_b, 2, 3))
-    spin[:, 0] = rolling_spin((big_v, 0.0), r)
-    sim = ts.Simulation(p, np.zeros((n_b, 2), int))
-    sim.set_state(position=pos, velocity=vel, angular_velocity=spin, rolling=np.ones((n_b, 2), bool))
-    sim.reset_energy_books()
+    sim = impact_parameter_sweep(p, 24, big_v)
     e0 = sim.snapshot().kinetic
     sim.run(0.2)
     s = sim.snapshot()

@@ -139,8 +139,36 @@ def _judge(success: bool, n0: float, escaped: float, chi2: float, rms: float, at
     return True, text
 
 
+@dataclass(frozen=True, kw_only=True)
+class FitQuality:
+    """What every single-curve fit reports besides its own constants (keyword-only fields).
+
+    Attributes: n0, n0_err, n0_fitted, residual (also :attr:`rms`), n_points, success, message,
+    escaped, chi2_counting, chi2_red, at_bound, describes, verdict: as in :class:`EscapeFit`.
+    """
+
+    n0: float
+    n0_err: float
+    n0_fitted: bool
+    residual: float
+    n_points: int
+    success: bool = True
+    message: str = ""
+    escaped: float = float("nan")
+    chi2_counting: float = float("nan")
+    chi2_red: float = float("nan")
+    at_bound: str = ""
+    describes: bool = False
+    verdict: str = ""
+
+    @property
+    def rms(self) -> float:
+        """[spheres] root-mean-square residual."""
+        return self.residual
+
+
 @dataclass(frozen=True)
-class EscapeFit:
+class EscapeFit(FitQuality):
     """Least-squares fit of N(t) = b / (c + ((b - c N0)/N0) e^{bt}).
 
     Attributes:
@@ -166,28 +194,10 @@ class EscapeFit:
     c: float
     b_err: float
     c_err: float
-    n0: float
-    n0_err: float
-    n0_fitted: bool
-    residual: float
-    n_points: int
     decays: bool
-    success: bool = True
-    message: str = ""
-    escaped: float = float("nan")
-    chi2_counting: float = float("nan")
-    chi2_red: float = float("nan")
-    at_bound: str = ""
     free_b: float = float("nan")
     free_c: float = float("nan")
     constrained: bool = True
-    describes: bool = False
-    verdict: str = ""
-
-    @property
-    def rms(self) -> float:
-        """[spheres] root-mean-square residual."""
-        return self.residual
 
     @property
     def a0(self) -> float:
@@ -218,7 +228,7 @@ class EscapeFit:
 
 
 @dataclass(frozen=True)
-class ExponentialFit:
+class ExponentialFit(FitQuality):
     """Least-squares fit of N(t) = N0 e^{-rate t}, rate >= 0.
 
     Attributes:
@@ -230,23 +240,6 @@ class ExponentialFit:
 
     rate: float
     rate_err: float
-    n0: float
-    n0_err: float
-    n0_fitted: bool
-    residual: float
-    n_points: int
-    success: bool = True
-    message: str = ""
-    escaped: float = float("nan")
-    chi2_counting: float = float("nan")
-    chi2_red: float = float("nan")
-    at_bound: str = ""
-    describes: bool = False
-    verdict: str = ""
-
-    @property
-    def rms(self) -> float:
-        return self.residual
 
     @property
     def half_time(self) -> float:
