@@ -162,3 +162,41 @@ def test_full_c1_equilibration_overlaps_below_guard():
     params = plan.params()
     prepared = prepare(plan, params, arch="cpu")
     assert prepared.overlap_after_equilibration[0] < params.numerics.max_overlap
+
+
+def test_disordered_pack_has_no_lattice_and_no_overlap():
+    """fill = "disordered" (MODEL.md §9 start layouts): 80 % area, no overlap above the tolerance,
+    inside the rectangle, and far from the triangular lattice's order (psi6_global 1)."""
+    from taichi_seg.analysis.structure import structure
+    from taichi_seg.scenarios.builders import DISORDER_TOLERANCE, disordered_pack
+
+    d, n = 4.05e-3, 400
+    side = np.sqrt(n * np.pi * d**2 / 4 / 0.8)
+    pos = disordered_pack(n, (0.0, side), (0.0, side), d, np.random.default_rng(3))
+    assert pos.shape == (n, 2)
+    assert np.all(pos >= 0.5 * d - 1e-12) and np.all(pos <= side - 0.5 * d + 1e-12)
+    from scipy.spatial import cKDTree
+    pairs = cKDTree(pos).query_pairs(d, output_type="ndarray")
+    if len(pairs):
+        assert np.max(d - np.linalg.norm(pos[pairs[:, 0]] - pos[pairs[:, 1]], axis=1)) <= DISORDER_TOLERANCE * d
+    st = structure(pos, d, box=(side, side))
+    assert st.psi6_global < 0.6 and st.defect_fraction > 0.2
+    with pytest.raises(ValueError, match="too dense"):
+        disordered_pack(n, (0.0, 0.8 * side), (0.0, 0.8 * side), d, np.random.default_rng(3), max_iterations=300)
+
+
+def test_c1_disordered_scenario_starts_without_a_lattice():
+    from taichi_seg.analysis.structure import structure
+    from taichi_seg.scenarios import resolve
+    from taichi_seg.scenarios.builders import initial_state
+
+    plans = {name: resolve(name, n_smooth=120, n_rough=120, overrides={"box.length": 0.08, "box.width": 0.06})
+             for name in ("c1", "c1-disordered")}
+    assert plans["c1-disordered"].fill == "disordered" and plans["c1"].fill == "random"
+    order = {}
+    for name, plan in plans.items():
+        params = plan.params()
+        start = initial_state(plan, params)
+        order[name] = structure(start.position[0], params.spheres.diameter,
+                                box=(params.box.length, params.box.width)).psi6_global
+    assert order["c1"] > 0.95 and order["c1-disordered"] < 0.6

@@ -31,7 +31,7 @@ _TOP_KEYS = {
 _SPHERES_KEYS = {"n_smooth", "n_rough", "arrangement"}
 _START_KEYS = {"x", "y", "fill", "spacing", "speed_rms"}
 ARRANGEMENTS = ("segregated", "mixed")
-FILLS = ("random", "compact")
+FILLS = ("random", "compact", "disordered")
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,9 @@ class Scenario:
         n_smooth, n_rough: sphere counts (of one replica when there are no groups).
         arrangement: "segregated" (smooth right, rough left) or "mixed" (random species).
         start_x, start_y: start region (lo, hi) as fractions of the box length and width.
-        fill: "random" (a random subset of the lattice sites) or "compact" (the sites nearest x = 0).
+        fill: "random" (a random subset of the lattice sites), "compact" (the sites nearest x = 0) or
+            "disordered" (no lattice: random positions with the overlaps pushed apart,
+            :func:`~taichi_seg.scenarios.builders.disordered_pack`).
         spacing: lattice spacing [d], the largest used; shrunk down to 1.01 d to fit the spheres.
         speed_rms: rms initial speed [sqrt(g d)].
         overrides: dotted parameter overrides applied on top of ``config``.

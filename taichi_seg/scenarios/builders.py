@@ -1,6 +1,7 @@
 """Initial states of the scenarios: pure numpy, no kernels, no I/O (MODEL.md section 9).
 
-Spheres start on a triangular lattice in the scenario's start region with random velocities of
+Spheres start on a triangular lattice (or, with ``fill = "disordered"``, in a disordered pack) in
+the scenario's start region with random velocities of
 rms speed ``speed_rms * sqrt(g d)``; after the frictionless equilibration they are given species
 ("segregated": rough on the left, smooth on the right; "mixed": at random). Replica r draws from
 its own seed, in two independent streams (start, species), so changing the number of replicas or
@@ -90,6 +91,53 @@ def lattice_sites(params: Params, start_x: tuple, start_y: tuple, spacing: float
         s = max(MIN_SPACING, s - _SPACING_STEP)
 
 
+#: Overlap [d] below which the disordered pack counts as relaxed (the frictionless
+#: equilibration removes the rest).
+DISORDER_TOLERANCE = 1e-3
+
+
+def disordered_pack(n: int, x_range: tuple, y_range: tuple, diameter: float, rng: np.random.Generator,
+                    max_iterations: int = 5000) -> np.ndarray:
+    """``n`` centres in a rectangle with no lattice: uniform random positions, then overlaps
+    pushed apart until every overlap is below :data:`DISORDER_TOLERANCE` d.
+
+    Each iteration moves both spheres of every overlapping pair apart along their line of
+    centres by half the overlap (plus 1 %), sums the moves per sphere (steepest descent on the
+    harmonic overlap energy), and clips the centres to the rectangle shrunk by d/2. Below
+    jamming (~0.82-0.84 of the area for discs) it converges; at C1's 80 % it takes a few hundred
+    iterations for 2000 spheres (seconds). Monodisperse discs this dense are not a glass: the
+    result is a disordered pack with local triangular order and many defects, the driven pack
+    may recrystallise from it (MODEL.md §9, start layouts).
+
+    Raises:
+        ValueError: no relaxed pack after ``max_iterations`` (too dense for the rectangle).
+    """
+    d = diameter
+    lo = np.array([x_range[0], y_range[0]]) + 0.5 * d
+    hi = np.array([x_range[1], y_range[1]]) - 0.5 * d
+    if np.any(hi <= lo):
+        raise ValueError("the start region is narrower than one sphere")
+    pos = lo + rng.random((n, 2)) * (hi - lo)
+    for _ in range(max_iterations):
+        pairs = cKDTree(pos).query_pairs(d * (1.0 - DISORDER_TOLERANCE), output_type="ndarray")
+        if len(pairs) == 0:
+            return pos
+        i, j = pairs[:, 0], pairs[:, 1]
+        sep = pos[j] - pos[i]
+        dist = np.linalg.norm(sep, axis=1)
+        coincident = dist < 1e-12 * d
+        if coincident.any():  # two equal centres: any direction
+            sep[coincident] = rng.normal(size=(int(coincident.sum()), 2))
+            dist[coincident] = np.linalg.norm(sep[coincident], axis=1)
+        push = (0.505 * (d - dist) / dist)[:, None] * sep
+        move = np.zeros_like(pos)
+        np.add.at(move, i, -push)
+        np.add.at(move, j, push)
+        pos = np.clip(pos + move, lo, hi)
+    raise ValueError(f"{n} spheres of d = {d} m found no disordered pack without overlaps in the start "
+                     f"region after {max_iterations} iterations (too dense)")
+
+
 @dataclass(frozen=True)
 class InitialState:
     """Arrays for ``Simulation.set_state`` before equilibration (plate frame, SI units).
@@ -134,13 +182,17 @@ def initial_state(plan, params: Params) -> InitialState:
         sites, spacing[r] = lattice_sites(params, plan.start_x, plan.start_y, plan.spacing, n)
         if spacing[r] is None:  # resolve() has checked this; keep the error explicit anyway
             raise ValueError(f"{n} spheres do not fit in the start region")
-        if plan.fill == "compact":
+        if plan.fill == "disordered":
+            xr, yr = start_rectangle(params, plan.start_x, plan.start_y)
+            position[r, :n] = disordered_pack(n, xr, yr, d, rng)
+        elif plan.fill == "compact":
             # the sites nearest x = 0, ties (the last, partly filled column) broken at random
             order = np.lexsort((rng.random(len(sites)), np.round(sites[:, 0] / d, 6)))
             chosen = np.sort(order[:n])
         else:
             chosen = np.sort(rng.choice(len(sites), size=n, replace=False))
-        position[r, :n] = sites[chosen]
+        if plan.fill != "disordered":
+            position[r, :n] = sites[chosen]
         v = rng.normal(size=(n, 2))
         if n >= 2:
             v -= v.mean(axis=0)
@@ -211,4 +263,4 @@ def max_overlap(position: np.ndarray, active: np.ndarray, params: Params) -> np.
 
 
 __all__ = ["InitialState", "MIN_SPACING", "assign_species", "initial_state", "lattice_sites",
-           "max_overlap", "start_rectangle", "triangular_lattice"]
+           "disordered_pack", "max_overlap", "start_rectangle", "triangular_lattice"]
