@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -65,6 +66,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 143
         print("taichi-seg: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader of our stdout went away (`taichi-seg list | head`): not an error of ours;
+        # point stdout at /dev/null so that the interpreter's final flush stays quiet
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return 0
     except MemoryError:
         if args.debug:
             raise

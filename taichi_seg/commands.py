@@ -70,8 +70,10 @@ def cmd_resume(args) -> int:
 def cmd_list(args) -> int:
     from .scenarios import list_scenarios
 
-    for name, description, variants in list_scenarios():
-        print(f"{name:<12} {description}")
+    scenarios = list_scenarios()
+    width = max((len(name) for name, _, _ in scenarios), default=0)
+    for name, description, variants in scenarios:
+        print(f"{name:<{width}}  {description}")
         for vname, vdesc in variants:
             print(f"  --variant {vname:<22} {vdesc}")
     return 0

@@ -45,6 +45,14 @@ def test_list(main, capsys):
     assert "c1 " in out and "c2-light" in out and "--variant no-sliding" in out and "no-rolling-friction" in out
 
 
+def test_list_into_a_closed_pipe_is_quiet():
+    """`taichi-seg list | head -1`: the reader leaves early; no error line, exit 0."""
+    proc = _spawn(["list"])
+    proc.stdout.close()   # the reader goes away before the first line is written
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0 and "error" not in err
+
+
 def test_run_info_and_errors(main, capsys, tmp_path):
     out = tmp_path / "run"
     assert main(["run", "c2", *TINY, "--seconds", "0.2", "--out", str(out)]) == 0
