@@ -226,6 +226,12 @@ def summarize(out: Path, results: Path) -> None:
 
     (results / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     (results / "tables.md").write_text("\n".join(lines) + "\n")
+    readme = results / "README.md"
+    if readme.exists() and "<!-- TABLES -->" in readme.read_text():
+        text = readme.read_text()
+        head, rest = text.split("<!-- TABLES -->", 1)
+        tail = rest.split("<!-- /TABLES -->", 1)[1]
+        readme.write_text(head + "<!-- TABLES -->\n" + "\n".join(lines) + "\n<!-- /TABLES -->" + tail)
     print("\n".join(lines))
 
 
