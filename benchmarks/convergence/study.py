@@ -31,8 +31,9 @@ import numpy as np
 K_MGD = (1.0e3, 3.0e3, 1.0e4)  #: stiffness in m g / d
 DIVISORS = (50.0, 30.0, 20.0)  #: dt = t_c / divisor
 REFERENCE = (1.0e4, 50.0)
-#: run order: the reference and the provisional fast profile first, then the rest, cheapest first
-ORDER = [(1.0e4, 50.0), (1.0e3, 30.0), (1.0e3, 20.0), (1.0e3, 50.0), (3.0e3, 30.0), (3.0e3, 20.0),
+#: run order: the reference, then the cheap points (k = 3e3 at t_c/20 first: C1 trips the overlap
+#: guard at k = 1e3 m g/d, so the fast profile's candidates are the k = 3e3 points), the rest last
+ORDER = [(1.0e4, 50.0), (3.0e3, 20.0), (1.0e3, 30.0), (1.0e3, 20.0), (3.0e3, 30.0), (1.0e3, 50.0),
          (3.0e3, 50.0), (1.0e4, 30.0), (1.0e4, 20.0)]
 SYSTEMS = {
     # scenario, replicas, seconds, extra CLI arguments

@@ -34,6 +34,13 @@ C2_TIMES = (60.0, 120.0, 300.0)
 C1_WINDOW = (30.0, 60.0)
 
 
+def _load_json(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
 def _mean_se(x) -> tuple[float, float]:
     x = np.asarray([v for v in np.ravel(x) if np.isfinite(v)], float)
     if len(x) == 0:
@@ -180,10 +187,14 @@ def summarize(out: Path, results: Path) -> None:
         pts = {}
         for kd in ORDER:
             f = out / "runs" / f"{system}-{tag(*kd)}"
+            man = _load_json(f / "manifest.json")
+            if man is not None and man.get("status") == "failed" and not str(man.get("reason", "")).startswith("interrupted"):
+                pts[kd] = {"error": f"run failed at t = {float(man.get('progress_time') or 0):.3g} s: "
+                                    f"{str(man.get('reason'))[:120]}", "wall_s": walls.get(tag(*kd))}
+                continue
             if f.exists() and (f / "analysis.json").exists():
                 try:
-                    st = json.loads((f / "manifest.json").read_text()).get("status")
-                    if st != "completed":
+                    if man is None or man.get("status") != "completed":
                         continue
                     pts[kd] = point(f)
                     pts[kd]["wall_s"] = walls.get(tag(*kd))
