@@ -254,7 +254,9 @@ PROFILES = {
     "reference": NumericsProfile("reference", 1.0e4, 50.0, False,
                                  "k = 1e4 m g/d, dt = t_c/50: every result so far"),
     "fast": NumericsProfile("fast", 1.0e3, 30.0, True,
-                            "PROVISIONAL: k = 1e3 m g/d, dt = t_c/30, not validated by the convergence study"),
+                            "PROVISIONAL: k = 1e3 m g/d, dt = t_c/30, not validated by the convergence study; "
+                            "too soft for C1 (the 2000-sphere pack trips the 0.1 d overlap guard about 1 s "
+                            "into the drive)"),
 }
 DEFAULT_PROFILE = "reference"
 
@@ -674,7 +676,8 @@ PER_REPLICA_KEYS = (
 
 #: Help text of the commands' ``--profile`` option.
 PROFILE_HELP = ('numerics profile: "reference" (k = 1e4 m g/d, dt = t_c/50; the default) or "fast" '
-                "(PROVISIONAL, not validated: k = 1e3 m g/d, dt = t_c/30, ~5x fewer steps); an explicit "
+                "(PROVISIONAL, not validated: k = 1e3 m g/d, dt = t_c/30, ~5x fewer steps; too soft for C1, "
+                "whose dense pack trips the overlap guard); an explicit "
                 "contact.stiffness or numerics.dt (config, --set) wins over it")
 
 
