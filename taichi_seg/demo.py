@@ -16,10 +16,10 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 
 from .errors import TaichiSegError
+from .runfolder import utc_stamp
 
 #: (scenario, run options) of the demo; "quick" is for tests and smoke checks.
 PLANS = {
@@ -45,7 +45,7 @@ def run_demo(out: Path | None = None, quick: bool = False, arch: str = "cpu", pr
 
     plans = PLANS["quick" if quick else "full"]
     if out is None:
-        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        stamp = utc_stamp()
         out = Path("recordings") / f"demo-{stamp}"
     out = Path(out)
     if out.exists() and any(out.iterdir()):

@@ -1,547 +1,49 @@
-"""Run folders: a scenario run on the engine, recorded so that nothing written is ever lost.
+"""The run driver: a scenario run on the engine, recorded so that nothing written is ever lost.
 
 :func:`run_scenario` resolves a scenario (``taichi_seg.scenarios``), validates every input, then
-creates ``recordings/<scenario>[-<variant>]-<UTC %Y%m%dT%H%M%SZ>/`` (docs/CONTRACT.md), runs the
-protocol (equilibrate, assign species, drive) and records:
+creates a run folder (its format: :mod:`taichi_seg.runfolder`, docs/CONTRACT.md), runs the
+protocol (equilibrate, assign species, drive) and records the manifest (resolved parameters,
+plan, seeds, versions, status: running / completed / failed with a reason, wall time), the
+timeseries (one row per sample and replica), the snapshots (the requested times, the movie
+frames, t = 0 and the end), the escape anatomy and checkpoints (the engine's full state plus how
+far the records had got, every ``checkpoint_every`` seconds of wall time and at the end).
 
-- ``manifest.json``: resolved parameters, plan, seeds, versions, status (running / completed /
-  failed with a reason), wall time;
-- ``timeseries.csv``: one row per sample and replica (counts left of the crest, energy books);
-- ``snapshots.npz``: the requested snapshot times, the movie frames, t = 0 and the end;
-- ``checkpoints/ckpt-<step>.npz``: the engine's full state (``Simulation.get_state``) plus how
-  far the records had got, every ``checkpoint_every`` seconds of wall time and at the end.
-
-Every file is written to a temporary name in the same folder, flushed to disk and renamed over
-the old one, so a reader (or a run killed at any instant) sees either the old or the new file,
-never a half-written one. :func:`resume_run` rebuilds the Simulation from the manifest and the
-latest good checkpoint and makes the records after it again; the events of a run are placed on
-whole time steps, so a resumed run takes exactly the steps of an uninterrupted one
+:func:`resume_run` rebuilds the Simulation from the manifest and the latest good checkpoint and
+makes the records after it again; the events of a run are placed on whole time steps
+(:class:`Schedule`), so a resumed run takes exactly the steps of an uninterrupted one
 (bit-identical on the CPU in the engine's serial mode). A resume reads the records before it
 writes anything and keeps those on disk until it has made them again, so it never shortens them,
-however it ends. A process holds ``run.lock`` (:class:`RunLock`) while it writes a folder and
-beats a heartbeat into the manifest; Ctrl-C and SIGTERM are remembered as well as raised
-(:class:`_Signals`), so library code that swallows exceptions cannot lose them.
+however it ends. A process holds the folder's lock while it writes it and beats a heartbeat into
+the manifest; Ctrl-C and SIGTERM are remembered as well as raised (:class:`_Signals`), so library
+code that swallows exceptions cannot lose them.
 """
 
 from __future__ import annotations
 
 import bisect
-import csv
-import errno
-import io
-import json
 import math
-import os
-import platform
-import shutil
 import signal
-import socket
-import subprocess
 import sys
 import threading
 import time as _time
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import __version__, runtime
+from . import runtime
 from .errors import ConfigError, SimulationError, TaichiSegError, Terminated
-from .params import Params, flat_dict, params_from_dict
+from .params import Params, params_from_dict
+from .runfolder import (CHECKPOINTS, MANIFEST, SNAPSHOT_FIELDS, SNAPSHOTS, TIMESERIES, RunFolder, RunLock, _ago,
+                        git_revision, notice, replica_diffs, snapshot_record, timeseries_rows, utc_now,
+                        versions)
 from .scenarios import RunPlan, resolve
-from .snapshot import DISSIPATION_CHANNELS, Snapshot
+from .snapshot import Snapshot
 
-MANIFEST = "manifest.json"
-TIMESERIES = "timeseries.csv"
-SNAPSHOTS = "snapshots.npz"
-ANATOMY = "anatomy.npz"
-CHECKPOINTS = "checkpoints"
-TIMESERIES_COLUMNS = ("time", "replica", "n_left_smooth", "n_left_rough", "kinetic", "elastic", "work_drive",
-                      "work_gravity") + tuple(f"diss_{c}" for c in DISSIPATION_CHANNELS)
-SNAPSHOT_FIELDS = ("position", "velocity", "angular_velocity", "species", "active", "rolling")
-LOCK = "run.lock"
-#: Checkpoints kept in ``checkpoints/`` (the newest ones; older ones are deleted after a write).
-KEEP_CHECKPOINTS = 2
 DEFAULT_BASE = Path("recordings")
 #: Wall seconds between heartbeats (``manifest.json`` "heartbeat") while a run goes.
 HEARTBEAT_EVERY = 30.0
-_CHECKPOINT_META = ("step", "time", "n_rows", "n_snapshots")
-
-
-def notice(message: str) -> None:
-    """One line on stderr about something a run did on its own (a fallback, a takeover)."""
-    print(f"taichi-seg: note: {message}", file=sys.stderr, flush=True)
-
-
-# ---- atomic files ---------------------------------------------------------------------------------
-def _atomic_write(path: Path, write) -> None:
-    """Write via ``write(fh)`` to ``path.tmp``, fsync, and rename over ``path``.
-
-    An OSError (a full disk, an I/O error) becomes one TaichiSegError naming ``path``; the old
-    file is left as it was.
-    """
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise TaichiSegError(f"cannot write {path}: {_os_reason(exc)}") from None
-    finally:
-        try:
-            if tmp.exists():
-                tmp.unlink()
-        except OSError:
-            pass
-
-
-def _os_reason(exc: OSError) -> str:
-    name = errno.errorcode.get(exc.errno or 0)
-    return f"{exc.strerror or exc}" + (f" ({name})" if name else "")
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Replace ``path`` by ``text`` (UTF-8) atomically."""
-    _atomic_write(Path(path), lambda fh: fh.write(text.encode("utf-8")))
-
-
-def atomic_savez(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
-    """Replace ``path`` by an uncompressed ``.npz`` of ``arrays`` atomically."""
-    _atomic_write(Path(path), lambda fh: np.savez(fh, **arrays))
-
-
-# ---- provenance -----------------------------------------------------------------------------------
-def _utc_now() -> str:
-    return datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-
-
-def git_revision() -> str | None:
-    """``git describe``-like revision of the package's checkout (``<sha>[+dirty]``), or None."""
-    here = Path(__file__).resolve().parent
-    try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
-                             timeout=5).stdout.strip()
-        if not sha:
-            return None
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
-        return sha + ("+dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-def versions() -> dict[str, str]:
-    """Versions of taichi, numpy, python and taichi_seg."""
-    try:
-        ti_version = runtime.taichi_version()
-    except Exception:  # noqa: BLE001 - provenance must not stop a run
-        ti_version = "unknown"
-    return {"taichi": ti_version, "numpy": np.__version__, "python": platform.python_version(),
-            "taichi_seg": __version__}
-
-
-def _replica_diffs(params: Params, replica_params: Sequence[Params] | None, n: int) -> list[dict]:
-    if not replica_params:
-        return [{} for _ in range(n)]
-    base = flat_dict(params)
-    return [{k: v for k, v in flat_dict(p).items() if base.get(k) != v} for p in replica_params]
-
-
-# ---- the lock -------------------------------------------------------------------------------------
-def _proc_start(pid: int) -> str | None:
-    """Start time of process ``pid`` (Linux /proc, clock ticks), to tell a reused PID apart."""
-    try:
-        with open(f"/proc/{pid}/stat", "rb") as fh:
-            return fh.read().rsplit(b")", 1)[1].split()[19].decode()
-    except (OSError, IndexError):
-        return None
-
-
-def _pid_alive(pid: int, start: str | None) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        pass
-    except OSError:
-        return False
-    return start is None or _proc_start(pid) in (None, start)
-
-
-def _ago(stamp: str | None) -> str:
-    if not stamp:
-        return "never"
-    try:
-        then = datetime.strptime(stamp, "%Y-%m-%dT%H:%M:%SZ").replace(tzinfo=timezone.utc)
-    except ValueError:
-        return "unknown"
-    secs = max(0.0, (datetime.now(timezone.utc) - then).total_seconds())
-    if secs < 120:
-        return f"{secs:.0f} s ago"
-    if secs < 7200:
-        return f"{secs / 60:.0f} min ago"
-    return f"{secs / 3600:.1f} h ago"
-
-
-class RunLock:
-    """``run.lock`` in a run folder: who writes it (PID, host, since when), held for a session.
-
-    The file is held with ``flock`` for the whole session, so two processes on one machine can
-    never both write a folder (a second ``resume`` stops with one line), and the kernel drops the
-    lock when its holder dies, however it dies. The file itself stays after a kill -9: it is then
-    stale, and the next ``resume`` on the same machine takes it over (with a note). A lock from
-    another host cannot be checked from here: ``resume --force`` takes it over.
-    """
-
-    def __init__(self, path: Path, fd: int, info: dict):
-        self.path, self.fd, self.info = path, fd, info
-
-    @staticmethod
-    def read(folder: Path) -> dict | None:
-        """The lock's contents (``{"pid", "host", "since", "start"}``), or None when unlocked."""
-        try:
-            text = (Path(folder) / LOCK).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError):
-            return None
-        try:
-            info = json.loads(text)
-        except ValueError:
-            return {}
-        return info if isinstance(info, dict) else {}
-
-    @staticmethod
-    def state(folder: Path) -> tuple[str, dict | None]:
-        """("none" | "running" | "stale" | "elsewhere", lock contents) as seen from here."""
-        info = RunLock.read(folder)
-        if info is None:
-            return "none", None
-        pid, host = info.get("pid"), info.get("host")
-        if not isinstance(pid, int):
-            return "stale", info
-        if host != socket.gethostname():
-            return "elsewhere", info
-        return ("running" if _pid_alive(pid, info.get("start")) else "stale"), info
-
-    @classmethod
-    def acquire(cls, folder: Path, force: bool = False) -> "RunLock":
-        """Hold ``folder/run.lock`` for this process; TaichiSegError (one line) if another holds it."""
-        import fcntl
-
-        folder = Path(folder)
-        path = folder / LOCK
-        host = socket.gethostname()
-        for _ in range(5):
-            try:
-                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-            except OSError as exc:
-                raise TaichiSegError(f"cannot lock {path}: {_os_reason(exc)}") from None
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                os.close(fd)
-                old = cls.read(folder) or {}
-                raise TaichiSegError(
-                    f"{folder} is in use: pid {old.get('pid', '?')} on {old.get('host', '?')} holds {LOCK} "
-                    f"(since {old.get('since', '?')}); wait for it to end or stop it first") from None
-            except OSError:
-                pass  # a file system without flock: the PID check below is all there is
-            try:
-                same = os.fstat(fd).st_ino == os.stat(path).st_ino
-            except FileNotFoundError:
-                same = False
-            if not same:  # released and removed between our open and our flock: try again
-                os.close(fd)
-                continue
-            old = cls.read(folder)
-            if old:
-                pid = old.get("pid")
-                if old.get("host") != host and not force:
-                    os.close(fd)
-                    raise TaichiSegError(
-                        f"{folder} is locked by pid {pid} on host {old.get('host')} (since {old.get('since')}), "
-                        f"which cannot be checked from here; if that process is gone: taichi-seg resume --force {folder}")
-                if old.get("host") == host and isinstance(pid, int) and pid != os.getpid() \
-                        and _pid_alive(pid, old.get("start")) and not force:
-                    os.close(fd)  # no flock here, but the PID is alive: refuse rather than race
-                    raise TaichiSegError(f"{folder} is in use by pid {pid} (alive); wait for it to end, or "
-                                         f"if it is not a taichi-seg run: taichi-seg resume --force {folder}")
-                notice(f"taking over the stale lock of {folder} (pid {pid} on {old.get('host')}, since "
-                       f"{old.get('since')}: the process is gone)" if old.get("host") == host else
-                       f"--force: taking over the lock of {folder} from pid {pid} on {old.get('host')}")
-            info = {"pid": os.getpid(), "host": host, "since": _utc_now(), "start": _proc_start(os.getpid())}
-            data = (json.dumps(info) + "\n").encode()
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, data, 0)
-            os.fsync(fd)
-            return cls(path, fd, info)
-        raise TaichiSegError(f"cannot lock {path}: it keeps changing (another process?)")
-
-    def release(self) -> None:
-        """Remove the lock file and let go (at the end of a session, whatever the outcome)."""
-        if self.fd is None:
-            return
-        try:
-            if os.stat(self.path).st_ino == os.fstat(self.fd).st_ino:
-                os.unlink(self.path)
-        except OSError:
-            pass
-        os.close(self.fd)
-        self.fd = None
-
-
-# ---- the run folder -------------------------------------------------------------------------------
-class RunFolder:
-    """One run folder on disk: its manifest and the atomic writers of its records."""
-
-    def __init__(self, path: Path, manifest: dict):
-        self.path = Path(path)
-        self.manifest = manifest
-        self.created = False  #: made by :meth:`create` (not an existing empty folder)
-        self.lock: RunLock | None = None
-
-    def acquire(self, force: bool = False) -> None:
-        """Hold the folder's :class:`RunLock` (and record it in the manifest) until :meth:`release`."""
-        self.lock = RunLock.acquire(self.path, force=force)
-        self.manifest["lock"] = {k: self.lock.info[k] for k in ("pid", "host", "since")}
-
-    def release(self) -> None:
-        if self.lock is not None:
-            self.lock.release()
-            self.lock = None
-
-    def remove(self) -> None:
-        """Delete what :meth:`create` made (for inputs found bad only once the engine saw them)."""
-        self.release()
-        if self.created:
-            shutil.rmtree(self.path, ignore_errors=True)
-        else:
-            for child in self.path.iterdir():
-                shutil.rmtree(child) if child.is_dir() else child.unlink()
-
-    # construction
-    @staticmethod
-    def default_path(base: Path, scenario: str, variant: str | None) -> Path:
-        """``base/<scenario>[-<variant>]-<UTC timestamp>``, with ``-2``, ``-3``... if taken."""
-        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-        stem = f"{scenario}-{variant}-{stamp}" if variant else f"{scenario}-{stamp}"
-        path, k = Path(base) / stem, 2
-        while path.exists():
-            path, k = Path(base) / f"{stem}-{k}", k + 1
-        return path
-
-    @classmethod
-    def create(cls, path: Path, manifest: dict) -> "RunFolder":
-        """Make the folder (it must not exist, or be empty) and write the manifest.
-
-        Raises TaichiSegError (one line) if the folder cannot be made; leaves nothing behind then.
-        """
-        path = Path(path)
-        if path.exists() and (not path.is_dir() or any(path.iterdir())):
-            raise TaichiSegError(f"run folder {path} already exists and is not empty")
-        made = []
-        try:
-            for parent in reversed([path, *path.parents]):
-                if not parent.exists():
-                    parent.mkdir()
-                    made.append(parent)
-            (path / CHECKPOINTS).mkdir(exist_ok=True)
-            folder = cls(path, manifest)
-            folder.created = bool(made)
-            folder.write_manifest()
-        except OSError as exc:
-            for p in reversed(made):
-                shutil.rmtree(p, ignore_errors=True)
-            raise TaichiSegError(f"cannot create run folder {path}: {exc.strerror or exc}") from None
-        return folder
-
-    @classmethod
-    def open(cls, path: Path) -> "RunFolder":
-        """An existing run folder; TaichiSegError if ``path`` is not one."""
-        path = Path(path)
-        mpath = path / MANIFEST
-        if not path.is_dir():
-            raise TaichiSegError(f"{path} is not a run folder (no such directory)")
-        if not mpath.is_file():
-            raise TaichiSegError(f"{path} is not a run folder (no {MANIFEST})")
-        try:
-            manifest = json.loads(mpath.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise TaichiSegError(f"{mpath}: unreadable manifest ({exc})") from None
-        if not isinstance(manifest, dict) or "scenario" not in manifest or "status" not in manifest:
-            raise TaichiSegError(f"{mpath}: not a taichi-seg run manifest")
-        return cls(path, manifest)
-
-    # writers
-    def write_manifest(self, **changes) -> None:
-        self.manifest.update(changes)
-        if self.lock is not None:
-            self.manifest["heartbeat"] = _utc_now()
-        atomic_write_text(self.path / MANIFEST, json.dumps(self.manifest, indent=2, allow_nan=False) + "\n")
-
-    def write_timeseries(self, rows: Iterable[Sequence]) -> None:
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(TIMESERIES_COLUMNS)
-        for row in rows:
-            w.writerow([repr(float(v)) if isinstance(v, float) else v for v in row])
-        atomic_write_text(self.path / TIMESERIES, buf.getvalue())
-
-    def write_snapshots(self, snaps: Sequence[Mapping[str, np.ndarray]]) -> None:
-        if not snaps:
-            return
-        arrays = {"time": np.array([s["time"] for s in snaps], dtype=np.float64),
-                  "step": np.array([s["step"] for s in snaps], dtype=np.int64)}
-        for name in SNAPSHOT_FIELDS:
-            arrays[name] = np.stack([s[name] for s in snaps])
-        atomic_savez(self.path / SNAPSHOTS, arrays)
-
-    def write_anatomy(self, record: Mapping[str, np.ndarray]) -> None:
-        """``anatomy.npz``: the engine's cumulative escape anatomy (MODEL.md section 13)."""
-        atomic_savez(self.path / ANATOMY, {k: np.asarray(v) for k, v in record.items()})
-
-    def write_checkpoint(self, state: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> Path:
-        """``checkpoints/ckpt-<step>.npz``: engine state (keys ``state.*``) and JSON ``meta``."""
-        arrays = {f"state.{k}": np.asarray(v) for k, v in state.items()}
-        arrays["meta"] = np.asarray(json.dumps(dict(meta)))
-        path = self.path / CHECKPOINTS / f"ckpt-{int(meta['step']):012d}.npz"
-        atomic_savez(path, arrays)
-        for old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
-            old.unlink(missing_ok=True)
-        return path
-
-    # readers
-    def checkpoints(self) -> list[Path]:
-        folder = self.path / CHECKPOINTS
-        return sorted(folder.glob("ckpt-*.npz")) if folder.is_dir() else []
-
-    @staticmethod
-    def read_checkpoint(path: Path, required: Sequence[str] = ()) -> tuple[dict, dict]:
-        """(engine state, meta) of one checkpoint; TaichiSegError saying what is wrong with it
-        (truncated, bit-flipped, empty, an array or a meta key missing)."""
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                meta = json.loads(str(z["meta"]))
-                state = {k[6:]: z[k] for k in z.files if k.startswith("state.")}
-        except Exception as exc:  # noqa: BLE001 - zip, zlib, npy and JSON errors alike: damaged
-            raise TaichiSegError(f"{path.name} is damaged ({type(exc).__name__}: {exc})") from None
-        missing = [k for k in _CHECKPOINT_META if not isinstance(meta, dict) or k not in meta]
-        missing += [f"state.{k}" for k in required if k not in state]
-        if missing:
-            raise TaichiSegError(f"{path.name} is incomplete (no {', '.join(missing)})")
-        return state, meta
-
-    def latest_checkpoint(self, required: Sequence[str] = ()) -> tuple[dict, dict] | None:
-        """(engine state, meta) of the newest readable checkpoint, or None."""
-        for path in reversed(self.checkpoints()):
-            try:
-                return self.read_checkpoint(path, required)
-            except TaichiSegError:
-                continue  # unreadable: fall back to the one before
-        return None
-
-    def read_timeseries(self) -> list[list]:
-        """Rows of ``timeseries.csv`` with numbers parsed (replica and counts as int).
-
-        Raises:
-            TaichiSegError: the file is not a timeseries (names the file and the line).
-        """
-        path = self.path / TIMESERIES
-        if not path.exists():
-            return []
-        rows, width = [], len(TIMESERIES_COLUMNS)
-        try:
-            with open(path, newline="", encoding="utf-8") as fh:
-                reader = csv.reader(fh)
-                header = next(reader, None)
-                if tuple(header or ()) != TIMESERIES_COLUMNS:
-                    raise TaichiSegError(f"{path}: unexpected header (not a taichi-seg timeseries)")
-                for r in reader:
-                    try:
-                        if len(r) != width:
-                            raise ValueError(f"{len(r)} fields, not {width}")
-                        rows.append([float(r[0]), int(r[1]), int(r[2]), int(r[3]), *map(float, r[4:])])
-                    except ValueError as exc:
-                        raise TaichiSegError(f"{path}: line {reader.line_num}: bad row ({exc})") from None
-        except UnicodeDecodeError as exc:
-            raise TaichiSegError(f"{path}: not text (byte {exc.start} is not UTF-8): damaged?") from None
-        except csv.Error as exc:
-            raise TaichiSegError(f"{path}: unreadable ({exc})") from None
-        except OSError as exc:
-            raise TaichiSegError(f"{path}: cannot read: {_os_reason(exc)}") from None
-        return rows
-
-    def read_snapshots(self) -> list[dict]:
-        """Entries of ``snapshots.npz``; TaichiSegError (naming the file) if it is damaged."""
-        path = self.path / SNAPSHOTS
-        if not path.exists():
-            return []
-        arrays = read_npz(path, ("time", "step", *SNAPSHOT_FIELDS))
-        n = len(arrays["time"])
-        if any(len(arrays[k]) != n for k in ("step", *SNAPSHOT_FIELDS)):
-            raise TaichiSegError(f"{path}: damaged (arrays of different lengths)")
-        return [{"time": float(arrays["time"][i]), "step": int(arrays["step"][i]),
-                 **{name: arrays[name][i] for name in SNAPSHOT_FIELDS}} for i in range(n)]
-
-
-def read_npz(path: Path, require: Sequence[str] = ()) -> dict[str, np.ndarray]:
-    """Every array of an ``.npz`` file; TaichiSegError naming the file when it is damaged
-    (truncated, bit-flipped, empty, not a zip) or lacks an array of ``require``."""
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except Exception as exc:  # noqa: BLE001 - zip, zlib and npy errors alike: the file is damaged
-        raise TaichiSegError(f"{path}: unreadable, damaged? ({type(exc).__name__}: {exc})") from None
-    for key in require:
-        if key not in arrays:
-            raise TaichiSegError(f"{path}: missing array '{key}'")
-    return arrays
-
-
-# ---- what is recorded ----------------------------------------------------------------------------
-def load_run(run_dir, require: Sequence[str] = ("time", "position", "species")):
-    """(params, replica_params or None, npz arrays dict) of a run folder (docs/CONTRACT.md).
-
-    ``require``: the arrays of ``snapshots.npz`` the caller needs (one-line error if absent)."""
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise TaichiSegError(f"{run_dir}: not a run folder")
-    manifest_path, snap_path = run_dir / MANIFEST, run_dir / SNAPSHOTS
-    if not manifest_path.exists():
-        raise TaichiSegError(f"{run_dir}: no {MANIFEST} (is this a run folder?)")
-    if not snap_path.exists():
-        raise TaichiSegError(f"{run_dir}: no {SNAPSHOTS} yet (is this a run folder? has it recorded a snapshot?)")
-    try:
-        manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
-        params = params_from_dict(manifest["params"], str(manifest_path))
-    except (ValueError, KeyError, TypeError) as exc:
-        raise TaichiSegError(f"{manifest_path}: unreadable manifest ({exc})") from None
-    replica_params = [params.with_overrides(d) if d else params for d in manifest.get("replica_params") or []]
-    arrays = read_npz(snap_path, require)
-    return params, replica_params or None, arrays
-
-
-def timeseries_rows(snap: Snapshot, crest_x: float) -> list[list]:
-    """One row per replica of :data:`TIMESERIES_COLUMNS` from a snapshot (SI units)."""
-    counts = snap.count_left_of(crest_x)
-    rows = []
-    for r in range(snap.n_replicas):
-        rows.append([float(snap.time), r, int(counts[r, 0]), int(counts[r, 1]), float(snap.kinetic[r]),
-                     float(snap.elastic[r]), float(snap.work_drive[r]), float(snap.work_gravity[r]),
-                     *(float(snap.dissipation[c][r]) for c in DISSIPATION_CHANNELS)])
-    return rows
-
-
-def snapshot_record(snap: Snapshot) -> dict:
-    """The fields of one entry of ``snapshots.npz``."""
-    return {"time": float(snap.time), "step": int(snap.step), "position": snap.position,
-            "velocity": snap.velocity, "angular_velocity": snap.angular_velocity,
-            "species": snap.species.astype(np.int8), "active": snap.active.astype(bool),
-            "rolling": snap.rolling.astype(bool)}
 
 
 @dataclass
@@ -819,7 +321,7 @@ def _execute(session: _Session, prepare_fn, fresh: bool) -> Path:
             except BaseException as exc:
                 _fail(session, exc)
                 _reraise(exc, folder)
-            folder.write_manifest(status="completed", reason=None, end_time=_utc_now(), wall_seconds=session.wall(),
+            folder.write_manifest(status="completed", reason=None, end_time=utc_now(), wall_seconds=session.wall(),
                                   progress_time=float(session.sim.time))
     finally:
         folder.release()
@@ -855,7 +357,7 @@ def _fail(session: _Session, exc: BaseException) -> None:
     if session.sim is not None:
         t = max(t, float(session.sim.time))
     try:
-        session.folder.write_manifest(status="failed", reason=reason, end_time=_utc_now(),
+        session.folder.write_manifest(status="failed", reason=reason, end_time=utc_now(),
                                       wall_seconds=session.wall(), progress_time=t)
     except Exception:  # noqa: BLE001 - e.g. the disk is full: the error raised next names the file
         pass
@@ -864,13 +366,13 @@ def _fail(session: _Session, exc: BaseException) -> None:
 def _manifest(plan: RunPlan, params: Params, arch: str, threads, command) -> dict:
     return {
         "scenario": plan.scenario, "variant": plan.variant, "params": params.to_dict(),
-        "replica_params": _replica_diffs(params, None, plan.n_replicas),
+        "replica_params": replica_diffs(params, None, plan.n_replicas),
         "groups": [dict(g) for g in plan.group_labels], "seeds": list(plan.seeds),
         "replicas": plan.n_replicas, "n_slots": plan.n_slots, "arch": arch,
         "precision": params.numerics.precision, "threads": threads, "mode": None, "dt": params.dt,
         "numerics_profile": params.numerics.profile, "stiffness": params.stiffness,
         "numerics": params.numerics_record(),
-        "versions": versions(), "git_revision": git_revision(), "start_time": _utc_now(), "end_time": None,
+        "versions": versions(), "git_revision": git_revision(), "start_time": utc_now(), "end_time": None,
         "wall_seconds": 0.0, "seconds": plan.seconds, "status": "running", "reason": None,
         "crest_x": params.crest_x, "box": {"length": params.box.length, "width": params.box.width},
         "command": list(command) if command is not None else None, "plan": plan.to_dict(),
@@ -1099,9 +601,8 @@ def summarize(path: str | Path) -> str:
         lines.append(f"left of crest at t = {rows[0][0]:.1f} s: smooth {np.mean([r[2] for r in first]):.1f}, "
                      f"rough {np.mean([r[3] for r in first]):.1f}; at t = {t_end:.1f} s: smooth "
                      f"{np.mean([r[2] for r in last]):.1f}, rough {np.mean([r[3] for r in last]):.1f} (replica mean)")
-    snaps = folder.path / SNAPSHOTS
-    if snaps.exists():
-        times = read_npz(snaps, ("time",))["time"]
+    if folder.has_snapshots():
+        times = folder.snapshot_arrays(("time",))["time"]
         lines.append(f"snapshots    {len(times)} at t = {_times(times)} s")
     ckpts = folder.checkpoints()
     lines.append(f"checkpoints  {len(ckpts)}" + (f", latest {ckpts[-1].name}" if ckpts else ""))
@@ -1140,7 +641,4 @@ def _times(times: np.ndarray) -> str:
     return ", ".join(f"{t:g}" for t in times[:4]) + ", ..., " + ", ".join(f"{t:g}" for t in times[-2:])
 
 
-__all__ = ["ANATOMY", "CHECKPOINTS", "LOCK", "MANIFEST", "SNAPSHOTS", "TIMESERIES", "TIMESERIES_COLUMNS", "RunFolder",
-           "RunLock", "Schedule", "notice", "read_npz",
-           "atomic_savez", "atomic_write_text", "git_revision", "progress_wanted", "resume_run", "run_scenario",
-           "summarize", "timeseries_rows", "versions"]
+__all__ = ["DEFAULT_BASE", "Schedule", "movie_fps", "progress_wanted", "resume_run", "run_scenario", "summarize"]

@@ -19,7 +19,7 @@ from taichi_seg.analysis.commands import add_subcommands
 from taichi_seg.analysis.escape import PAPER
 from taichi_seg.analysis.neighbours import NeighbourStats
 from taichi_seg.analysis.report import PLANS, reproduce, write_report
-from taichi_seg.analysis.run import analyze_run, load_run, panel_times
+from taichi_seg.analysis.run import analyze_run, panel_times, read_run
 from taichi_seg.analysis.synthetic import (random_species, synthetic_c1_run, synthetic_c2_run,
                                            triangular_lattice)
 from taichi_seg.errors import TaichiSegError
@@ -117,15 +117,15 @@ def test_panel_times_scale_for_short_runs():
     assert not scaled and idx == [1, 2, 3]
 
 
-def test_load_run_errors(tmp_path):
+def test_read_run_errors(tmp_path):
     with pytest.raises(TaichiSegError, match="not a run folder"):
-        load_run(tmp_path / "missing")
+        read_run(tmp_path / "missing")
     (tmp_path / "r").mkdir()
-    with pytest.raises(TaichiSegError, match="manifest.json missing"):
-        load_run(tmp_path / "r")
+    with pytest.raises(TaichiSegError, match="no manifest.json"):
+        read_run(tmp_path / "r")
     (tmp_path / "r" / "manifest.json").write_text("{}")
     with pytest.raises(TaichiSegError, match="timeseries.csv missing"):
-        load_run(tmp_path / "r")
+        read_run(tmp_path / "r")
 
 
 def test_plot_helpers_return_axes_without_pyplot(tmp_path):

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from taichi_seg import cli
-from taichi_seg.recording import MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder, _Progress
+from taichi_seg.recording import _Progress
+from taichi_seg.runfolder import MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder
 
 pytest.importorskip("taichi")
 

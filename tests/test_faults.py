@@ -18,7 +18,7 @@ from taichi_seg import cli
 from taichi_seg.analysis.synthetic import synthetic_c2_run
 from taichi_seg.errors import ConfigError, TaichiSegError
 from taichi_seg.params import load_params
-from taichi_seg.recording import LOCK, MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder, RunLock, atomic_write_text
+from taichi_seg.runfolder import CHECKPOINTS, LOCK, MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder, RunLock, atomic_write_text
 
 SHORT = ["--seconds", "0.1", "--quiet"]
 
@@ -201,7 +201,7 @@ def test_write_errors_name_the_file(tmp_path, monkeypatch, code, where):
     def fail(*args, **kwargs):
         raise OSError(code, os.strerror(code))
 
-    import taichi_seg.recording as rec
+    import taichi_seg.runfolder as rec
 
     if where == "fsync":
         monkeypatch.setattr(os, "fsync", fail)
@@ -240,7 +240,7 @@ def test_lock_is_exclusive_and_info_tells_running_from_stale(main, capsys, tmp_p
         assert main(["info", str(run)]) == 0
         assert f"status       running (pid {os.getpid()}, last heartbeat" in capsys.readouterr().out
         # a second process cannot take the folder (a resume stops before it writes anything)
-        code = f"from taichi_seg.recording import RunLock; RunLock.acquire({str(run)!r})"
+        code = f"from taichi_seg.runfolder import RunLock; RunLock.acquire({str(run)!r})"
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
         assert out.returncode != 0 and "is in use" in out.stderr
     finally:
@@ -366,7 +366,7 @@ def test_resume_keeps_the_longer_consistent_history(tmp_path, capsys):
     rows = folder.read_timeseries()
     assert len(rows) == 2
     state = {k: np.zeros(2) for k in STATE_KEYS}
-    (run / "checkpoints").mkdir()
+    (run / CHECKPOINTS).mkdir(exist_ok=True)  # synthetic folders have one already
     for step, n_rows in ((10, 1), (20, 5)):  # the newest has seen 5 rows: more than the file holds
         folder.write_checkpoint(state, {"step": step, "time": step * 1e-5, "n_rows": n_rows, "n_snapshots": 0})
     folder.acquire()

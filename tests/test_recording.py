@@ -11,8 +11,8 @@ import pytest
 
 from taichi_seg.errors import SimulationError, TaichiSegError
 from taichi_seg.params import load_params
-from taichi_seg.recording import (MANIFEST, SNAPSHOTS, TIMESERIES, TIMESERIES_COLUMNS, RunFolder, Schedule,
-                                  atomic_write_text, run_scenario)
+from taichi_seg.recording import Schedule, run_scenario
+from taichi_seg.runfolder import MANIFEST, SNAPSHOTS, TIMESERIES, TIMESERIES_COLUMNS, RunFolder, atomic_write_text
 from taichi_seg.scenarios import resolve
 
 pytest.importorskip("taichi")

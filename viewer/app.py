@@ -30,7 +30,7 @@ def display_unavailable_reason() -> str | None:
 def build_controller(target: str, arch: str = "auto", seed: int = 0):
     """(params, replica_params, make) for a scenario name (live) or a run folder (replay), where
     ``make(render)`` builds the :class:`ViewerController` once the renderer exists."""
-    from taichi_seg.render.movie import load_run
+    from taichi_seg.runfolder import load_run
 
     from .controller import ViewerController
 

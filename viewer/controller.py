@@ -14,10 +14,8 @@ without recompiling; any other key (``substrate.sliding``) needs a new simulatio
 
 from __future__ import annotations
 
-import json
 import math
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable
 
@@ -26,13 +24,10 @@ import numpy as np
 from taichi_seg.errors import TaichiSegError
 from taichi_seg.params import PER_REPLICA_KEYS, flat_dict
 from taichi_seg.render.style import COLOUR_MODES
+from taichi_seg.runfolder import RunFolder, manifest_for, snapshot_record, utc_now, utc_stamp
 
 SPECIES = ("smooth", "rough")
 MU_KEYS = ("mu_k", "mu_r")
-
-
-def _stamp() -> str:
-    return datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
 
 
 class ViewerController:
@@ -283,7 +278,7 @@ class ViewerController:
         """Write the current frame as a PNG (default ``record_base/screenshot-<UTC>.png``)."""
         from taichi_seg.render.movie import write_png
 
-        path = Path(path) if path else self.record_base / f"screenshot-{self.name}-{_stamp()}.png"
+        path = Path(path) if path else self.record_base / f"screenshot-{self.name}-{utc_stamp()}.png"
         write_png(path, self._image())
         self.message = f"saved {path}"
         return path
@@ -299,49 +294,37 @@ class ViewerController:
         if not self.live:
             raise TaichiSegError("recording needs a live simulation (a replay is a recording already)")
         if self._recording is not None:
-            return self._recording["folder"]
-        folder = self.record_base / f"{self.name}-view-{_stamp()}"
-        folder.mkdir(parents=True, exist_ok=False)
-        self._recording = {"folder": folder, "writer": MovieWriter(folder / "movie.mp4", fps), "snaps": [],
-                           "start": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")}
+            return self._recording["folder"].path
+        p = self.sim.params
+        manifest = manifest_for(self.name, self.wanted_params(), replicas=self.sim.n_replicas,
+                                n_slots=int(self._snapshot.position.shape[1]), seconds=0.0, variant="viewer",
+                                status="running", start_time=utc_now(), reason="recorded from the live viewer",
+                                command=["python", "-m", "viewer"], crest_x=p.crest_x,
+                                box={"length": p.box.length, "width": p.box.width})
+        folder = RunFolder.create(self.record_base / f"{self.name}-view-{utc_stamp()}", manifest)
+        self._recording = {"folder": folder, "writer": MovieWriter(folder.path / "movie.mp4", fps), "snaps": []}
         self._record_frame()
-        self.message = f"recording to {folder}"
-        return folder
+        self.message = f"recording to {folder.path}"
+        return folder.path
 
     def _record_frame(self) -> None:
         rec, snap = self._recording, self._snapshot
-        rec["snaps"].append({"time": snap.time, "position": snap.position, "velocity": snap.velocity,
-                             "angular_velocity": snap.angular_velocity, "species": snap.species,
-                             "active": snap.active, "rolling": snap.rolling})
+        rec["snaps"].append(snapshot_record(snap))
         if self.render is not None:
             rec["writer"].append(self.render(snap, self.replica, self.params))
 
     def stop_recording(self) -> Path | None:
-        """Finish the recording: movie.mp4, snapshots.npz and manifest.json (docs/CONTRACT.md)."""
+        """Finish the recording: the movie, the snapshots and the manifest (docs/CONTRACT.md)."""
         rec, self._recording = self._recording, None
         if rec is None:
             return None
         folder, snaps = rec["folder"], rec["snaps"]
         rec["writer"].close()
-        arrays = {k: np.stack([np.asarray(s[k]) for s in snaps]) for k in snaps[0]}
-        tmp = folder / ".snapshots.partial.npz"
-        np.savez(tmp, **arrays)
-        tmp.replace(folder / "snapshots.npz")
-        p = self.sim.params
-        manifest = {
-            "scenario": self.name, "variant": "viewer", "params": self.wanted_params().to_dict(),
-            "replica_params": [{} for _ in range(self.sim.n_replicas)], "groups": [{}] * self.sim.n_replicas,
-            "replicas": self.sim.n_replicas, "n_slots": int(arrays["position"].shape[2]),
-            "start_time": rec["start"], "end_time": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-            "seconds": float(arrays["time"][-1] - arrays["time"][0]), "status": "completed",
-            "reason": "recorded from the live viewer", "crest_x": p.crest_x,
-            "box": {"length": p.box.length, "width": p.box.width}, "command": ["python", "-m", "viewer"],
-        }
-        tmp = folder / ".manifest.partial.json"
-        tmp.write_text(json.dumps(manifest, indent=1))
-        tmp.replace(folder / "manifest.json")
-        self.message = f"recorded {len(snaps)} frames to {folder}"
-        return folder
+        folder.write_snapshots(snaps)
+        folder.write_manifest(status="completed", end_time=utc_now(),
+                              seconds=float(snaps[-1]["time"] - snaps[0]["time"]))
+        self.message = f"recorded {len(snaps)} frames to {folder.path}"
+        return folder.path
 
     def toggle_recording(self) -> Path | None:
         return self.stop_recording() if self.recording else self.start_recording()

@@ -20,7 +20,7 @@ from .neighbours import NeighbourStats, ShuffleResult, binomial_reference
 
 def __getattr__(name):
     # the run-folder and report layers pull in matplotlib; load them on first use
-    if name in ("analyze_run", "load_run"):
+    if name in ("analyze_run", "read_run"):
         from . import run
 
         return getattr(run, name)
@@ -34,6 +34,6 @@ def __getattr__(name):
 __all__ = [
     "PAPER", "EnsembleFit", "EscapeFit", "ExponentialFit", "NeighbourStats", "SharedEscapeFit",
     "ShuffleResult", "analyze_run", "binomial_reference", "ensemble_mean", "escape_curve",
-    "fit_curvature", "fit_ensemble", "fit_escape", "fit_escape_shared", "fit_exponential", "load_run", "reproduce",
+    "fit_curvature", "fit_ensemble", "fit_escape", "fit_escape_shared", "fit_exponential", "read_run", "reproduce",
     "write_report",
 ]

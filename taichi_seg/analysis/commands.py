@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import shlex
 import sys
-from datetime import datetime, timezone
 from pathlib import Path
 
 from ..errors import TaichiSegError
 from ..params import PROFILE_HELP, PROFILES
+from ..runfolder import ANALYSIS, utc_stamp
 
 #: The second column shipped with the package: the c2-dilute regime (docs/results/c2-mechanism/).
 #: The calibration search's best point (``sweep/calibration_result.json``) does not match the
@@ -52,7 +52,7 @@ def cmd_analyze(args) -> int:
 
     result = analyze_run(args.folder, k=args.k, figures=not args.no_figures, n_perm=args.permutations)
     print("\n".join(_summary(result)))
-    print(Path(args.folder) / "analysis.json")
+    print(Path(args.folder) / ANALYSIS)
     return 0
 
 
@@ -68,7 +68,7 @@ def cmd_reproduce(args) -> int:
     if args.workers < 1:
         raise TaichiSegError(f"--workers must be >= 1 (got {args.workers})")
     out = Path(args.out) if args.out else Path("recordings") / (
-        "reproduce-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
+        "reproduce-" + utc_stamp())
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     log(f"reproduce: runs and report in {out} (rerun with --out {out} to reuse and resume them)")
     report = reproduce(out, size=size, arch=args.arch, calibration=calibration, workers=args.workers,

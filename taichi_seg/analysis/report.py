@@ -39,6 +39,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from ..errors import TaichiSegError
+from ..runfolder import ANALYSIS, MANIFEST
 from .escape import CHI2_MAX, NOT_DESCRIBED, PAPER, escape_curve
 from .run import SHUFFLE_PERMUTATIONS, analyze_run
 
@@ -111,7 +112,7 @@ PLANS: dict[str, tuple[RunSpec, ...]] = {
 
 # ---- reading analyses -------------------------------------------------------------------------
 def _analysis(run_dir) -> dict:
-    path = Path(run_dir) / "analysis.json"
+    path = Path(run_dir) / ANALYSIS
     if path.exists():
         return json.loads(path.read_text())
     return analyze_run(run_dir)
@@ -290,7 +291,7 @@ def _protocol_lines(label: str, runs: Mapping[str, Path], analyses: Mapping[str,
             continue
         path = Path(runs[key])
         try:
-            man = json.loads((path / "manifest.json").read_text())
+            man = json.loads((path / MANIFEST).read_text())
         except (OSError, json.JSONDecodeError):
             lines.append(f"| {key} | - | - | - | - | unreadable manifest | - | {path} |")
             continue
@@ -461,14 +462,14 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
 def _ablation_figure(out_dir: Path, stem: str, runs: Mapping[str, Path]) -> Path | None:
     """Baseline C2 and both ablations on the same axes (N/N0 against t); None without them."""
     from .plots import new_figure, plot_ablations, save_figure
-    from .run import analyze_escape, load_run
+    from .run import analyze_escape, read_run
 
     curves = {}
     for key in ("c2", "c2-no-sliding", "c2-no-rolling-friction"):
         if key not in runs:
             continue
         try:
-            run = load_run(runs[key])
+            run = read_run(runs[key])
         except TaichiSegError:
             continue
         if not run.has_hill:
@@ -708,7 +709,7 @@ def job_state(folder: Path) -> tuple[str, str | None, float]:
     running: it goes on from its latest checkpoint), "failed" (failed for another reason; left as
     it is, its reason reported).
     """
-    mpath = Path(folder) / "manifest.json"
+    mpath = Path(folder) / MANIFEST
     if not mpath.is_file():
         return "new", None, 0.0
     try:
@@ -850,11 +851,11 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
             return
         if error is not None:
             failures[jid] = error
-            path = folder if (folder / "manifest.json").exists() else None
+            path = folder if (folder / MANIFEST).exists() else None
             how = "failed"
         if path is not None:
             try:
-                if not (how == "reused" and (Path(path) / "analysis.json").exists()):
+                if not (how == "reused" and (Path(path) / ANALYSIS).exists()):
                     analyze_run(path, formats=formats)
                 made[label][spec.key] = Path(path)
             except TaichiSegError as exc:
@@ -902,7 +903,7 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
     missing = None
     if interrupted:
         missing = {jid: "interrupted: " + ("started, resumes from its checkpoint on a rerun"
-                                           if (folder / "manifest.json").exists() else "not started")
+                                           if (folder / MANIFEST).exists() else "not started")
                    for jid, label, spec, _, folder in jobs
                    if spec.key not in made[label] and jid not in failures}
     report = write_report(out_dir, made["paper"], made.get("calibrated"), calibration, notes=notes,

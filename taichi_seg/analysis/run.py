@@ -1,7 +1,7 @@
 """Analysis of one run folder: read manifest/timeseries/snapshots, write figures and analysis.json.
 
-A run folder (docs/CONTRACT.md) holds ``manifest.json``, ``timeseries.csv`` (one row per time and
-replica) and ``snapshots.npz``. What is analysed follows the plate:
+A run folder (docs/CONTRACT.md; read through :mod:`taichi_seg.runfolder`) holds the manifest, the
+timeseries (one row per time and replica) and the snapshots. What is analysed follows the plate:
 
 - a hill (``params.hill.height > 0``, C2 and its variants): escape curves per replica group
   (``manifest.groups``, e.g. ``{"n0": 25}`` for the light-only runs) and species, their mean and
@@ -18,7 +18,6 @@ written as null).
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from dataclasses import dataclass
@@ -26,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import TaichiSegError
+from ..runfolder import ANALYSIS, SNAPSHOTS, RunFolder, atomic_write_text
 from .escape import PAPER, fit_curvature, fit_ensemble, fit_escape_shared
 from .neighbours import NeighbourStats
 
@@ -83,100 +82,35 @@ class RunData:
     def has_hill(self) -> bool:
         return float(self.params.get("hill", {}).get("height", 0.0) or 0.0) > 0.0
 
+    @property
+    def folder(self) -> RunFolder:
+        return RunFolder(self.path, self.manifest)
+
     def anatomy(self) -> dict | None:
-        """``anatomy.npz`` (the engine's escape anatomy, MODEL.md §13) as a dict, or None."""
-        path = self.path / "anatomy.npz"
-        if not path.exists():
-            return None
-        try:
-            with np.load(path) as npz:
-                return {k: npz[k] for k in npz.files}
-        except (OSError, ValueError, EOFError) as exc:
-            raise TaichiSegError(f"{path}: unreadable ({type(exc).__name__}: {exc})") from None
+        """The engine's escape anatomy (MODEL.md §13) as a dict, or None when the run has none."""
+        return self.folder.anatomy()
 
     def climb_ratio(self) -> float:
         """a_d / a_l of the run's parameters (MODEL.md §13), nan when they cannot be read."""
-        from ..params import params_from_dict
         from .anatomy import climb_ratio
 
         try:
-            return climb_ratio(params_from_dict(self.params, str(self.path / "manifest.json")))
+            return climb_ratio(self.folder.params()[0])
         except Exception:  # noqa: BLE001 - an old or partial manifest: no ratio, no regime
             return float("nan")
 
     def snapshots(self):
-        """The npz arrays as a dict, or None when the run has no snapshots.npz."""
-        path = self.path / "snapshots.npz"
-        if not path.exists():
-            return None
-        from ..recording import read_npz
-
-        return read_npz(path)
+        """The snapshot arrays as a dict, or None when the run has recorded none."""
+        folder = self.folder
+        return folder.snapshot_arrays() if folder.has_snapshots() else None
 
 
-def read_timeseries(path) -> tuple[np.ndarray, dict]:
-    """timeseries.csv -> ((T,) times [s], {column: (R, T) float}); rows pivoted on (time, replica)."""
-    path = Path(path)
-    try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            reader = csv.reader(fh)
-            try:
-                header = next(reader)
-            except StopIteration:
-                raise TaichiSegError(f"{path}: empty file") from None
-            rows = [r for r in reader if r]
-    except UnicodeDecodeError as exc:
-        raise TaichiSegError(f"{path}: not text (byte {exc.start} is not UTF-8): damaged?") from None
-    except csv.Error as exc:
-        raise TaichiSegError(f"{path}: unreadable ({exc})") from None
-    for col in ("time", "replica", "n_left_smooth", "n_left_rough"):
-        if col not in header:
-            raise TaichiSegError(f"{path}: column {col!r} missing (have {', '.join(header)[:200]})")
-    if not rows:
-        raise TaichiSegError(f"{path}: no data rows")
-    for k, r in enumerate(rows):
-        if len(r) != len(header):
-            raise TaichiSegError(f"{path}: data row {k + 1} has {len(r)} fields, the header {len(header)}")
-    try:
-        data = np.array(rows, dtype=float)
-    except ValueError as exc:
-        raise TaichiSegError(f"{path}: a value is not a number ({exc})") from None
-    if not np.all(np.isfinite(data[:, [header.index("time"), header.index("replica")]])) \
-            or np.any(data[:, header.index("replica")] < 0):
-        raise TaichiSegError(f"{path}: a time or replica is not a finite number >= 0")
-    t_col, r_col = header.index("time"), header.index("replica")
-    times = np.unique(data[:, t_col])
-    reps = data[:, r_col].astype(int)
-    n_rep = int(reps.max()) + 1
-    ti = np.searchsorted(times, data[:, t_col])
-    series = {}
-    for j, name in enumerate(header):
-        if name in ("time", "replica"):
-            continue
-        arr = np.full((n_rep, len(times)), np.nan)
-        arr[reps, ti] = data[:, j]
-        series[name] = arr
-    return times, series
-
-
-def load_run(run_dir) -> RunData:
-    """Read a run folder (raises TaichiSegError naming what is missing)."""
-    path = Path(run_dir)
-    if not path.is_dir():
-        raise TaichiSegError(f"{path}: not a run folder")
-    man_path = path / "manifest.json"
-    if not man_path.exists():
-        raise TaichiSegError(f"{path}: manifest.json missing")
-    try:
-        manifest = json.loads(man_path.read_text())
-    except json.JSONDecodeError as exc:
-        raise TaichiSegError(f"{man_path}: invalid JSON ({exc})") from None
-    ts_path = path / "timeseries.csv"
-    if not ts_path.exists():
-        raise TaichiSegError(f"{path}: timeseries.csv missing")
-    time, series = read_timeseries(ts_path)
+def read_run(run_dir) -> RunData:
+    """Read a run folder's manifest and timeseries (raises TaichiSegError naming what is missing)."""
+    folder = RunFolder.open(Path(run_dir), check=False)
+    time, series = folder.timeseries_table()
     n_left = np.stack([series["n_left_smooth"], series["n_left_rough"]], axis=-1)
-    return RunData(path=path, manifest=manifest, time=time, series=series, n_left=n_left)
+    return RunData(path=folder.path, manifest=folder.manifest, time=time, series=series, n_left=n_left)
 
 
 # ---- helpers ------------------------------------------------------------------------------------
@@ -354,7 +288,7 @@ def analyze_mixing(run: RunData, k: int = 6, n_perm: int = SHUFFLE_PERMUTATIONS,
     """Neighbour statistics of a flat-plate run's snapshots. Returns (json dict, panel list)."""
     snaps = run.snapshots()
     if snaps is None:
-        return {"error": "no snapshots.npz"}, []
+        return {"error": f"no {SNAPSHOTS}"}, []
     times = np.asarray(snaps["time"], float)
     pos_all, spc_all = snaps["position"], snaps["species"]
     active = snaps.get("active")
@@ -428,7 +362,7 @@ def analyze_run(run_dir, k: int = 6, figures: bool = True, formats=("png", "pdf"
         figures: also write the figures (PNG and PDF, ``formats``).
         n_perm: permutations of the colour-shuffle test at the C1 panel times.
     """
-    run = load_run(run_dir)
+    run = read_run(run_dir)
     man = run.manifest
     result = {
         "analysis_version": ANALYSIS_VERSION, "run": run.path.name,
@@ -455,7 +389,5 @@ def analyze_run(run_dir, k: int = 6, figures: bool = True, formats=("png", "pdf"
         if figures:
             result["figures"] += _mixing_figures(run, mixing, panels, formats)
     result = _jsonable(result)
-    tmp = run.path / "analysis.json.tmp"
-    tmp.write_text(json.dumps(result, indent=1, allow_nan=False))
-    tmp.replace(run.path / "analysis.json")
+    atomic_write_text(run.path / ANALYSIS, json.dumps(result, indent=1, allow_nan=False))
     return result

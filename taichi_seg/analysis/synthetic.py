@@ -3,23 +3,19 @@
 Used by the tests and for trying the analysis without the simulator. Escape counts follow the
 EPL's closed form (so a fit must return the b, c put in); C1 colourings go from fully segregated
 (light right, dark left) to random by swapping a growing fraction of spheres, so the mixing index
-rises from ~0 to ~1. Files follow docs/CONTRACT.md (manifest.json, timeseries.csv,
-snapshots.npz). Positions in metres, times in seconds.
+rises from ~0 to ~1. Folders are written through :mod:`taichi_seg.runfolder` (docs/CONTRACT.md).
+Positions in metres, times in seconds.
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-from ..params import load_params
-from ..snapshot import DISSIPATION_CHANNELS
+from ..params import load_params, params_from_dict
+from ..runfolder import TIMESERIES_COLUMNS, RunFolder, manifest_for
 from .escape import escape_curve
-
-TIMESERIES_COLUMNS = ("time", "replica", "n_left_smooth", "n_left_rough", "kinetic", "elastic",
-                      "work_drive", "work_gravity") + tuple(f"diss_{c}" for c in DISSIPATION_CHANNELS)
 
 
 def triangular_lattice(nx: int, ny: int, spacing: float = 1.0, jitter: float = 0.0, seed: int = 0):
@@ -66,39 +62,35 @@ def partially_mixed(species, fraction: float, seed: int = 0) -> np.ndarray:
 
 def _manifest(scenario: str, params, replicas: int, n_slots: int, seconds: float,
               groups=None, seeds=None, variant=None) -> dict:
-    return {
-        "scenario": scenario, "variant": variant, "params": params.to_dict(),
-        "replica_params": [{} for _ in range(replicas)],
-        "groups": groups if groups is not None else [{} for _ in range(replicas)],
-        "seeds": seeds if seeds is not None else list(range(replicas)), "replicas": replicas,
-        "n_slots": n_slots, "arch": "synthetic", "precision": "f64",
-        "versions": {"taichi": None, "numpy": np.__version__, "python": None, "taichi_seg": None},
-        "git_revision": None, "start_time": None, "end_time": None, "wall_seconds": 0.0,
-        "seconds": seconds, "status": "completed", "reason": "synthetic data",
-        "crest_x": params.crest_x, "box": {"length": params.box.length, "width": params.box.width},
-        "command": ["synthetic"],
-    }
+    extra = {"groups": groups} if groups is not None else {}
+    if seeds is not None:
+        extra["seeds"] = seeds
+    return manifest_for(scenario, params, replicas=replicas, n_slots=n_slots, seconds=seconds, variant=variant,
+                        arch="synthetic", precision="f64", reason="synthetic data", command=["synthetic"],
+                        versions={"taichi": None, "numpy": np.__version__, "python": None, "taichi_seg": None},
+                        **extra)
 
 
 def write_run(path, manifest: dict, time, n_left, snapshots: dict | None = None) -> Path:
-    """Write a run folder: manifest.json, timeseries.csv from (R, T, 2) counts, snapshots.npz.
+    """Write a run folder through :class:`~taichi_seg.runfolder.RunFolder`: the manifest, the
+    timeseries from (R, T, 2) counts (times rounded to 6 digits) and, if given, the snapshot
+    arrays (``step`` is added from the times at the manifest's dt when absent).
 
     Energy columns are written as zeros (the analysis does not use them yet).
     """
-    path = Path(path)
-    path.mkdir(parents=True, exist_ok=True)
-    (path / "manifest.json").write_text(json.dumps(manifest, indent=1))
     time = np.asarray(time, float)
     n_left = np.asarray(n_left)
-    lines = [",".join(TIMESERIES_COLUMNS)]
-    zeros = ",".join(["0"] * (len(TIMESERIES_COLUMNS) - 4))
-    for ti, t in enumerate(time):
-        for r in range(n_left.shape[0]):
-            lines.append(f"{t:.6g},{r},{int(n_left[r, ti, 0])},{int(n_left[r, ti, 1])},{zeros}")
-    (path / "timeseries.csv").write_text("\n".join(lines) + "\n")
+    zeros = [0.0] * (len(TIMESERIES_COLUMNS) - 4)
+    folder = RunFolder.create(Path(path), manifest)
+    folder.write_timeseries([float(f"{t:.6g}"), r, int(n_left[r, ti, 0]), int(n_left[r, ti, 1]), *zeros]
+                            for ti, t in enumerate(time) for r in range(n_left.shape[0]))
     if snapshots is not None:
-        np.savez_compressed(path / "snapshots.npz", **snapshots)
-    return path
+        arrays = dict(snapshots)
+        if "step" not in arrays:
+            dt = params_from_dict(manifest["params"]).dt
+            arrays["step"] = np.rint(np.asarray(arrays["time"], float) / dt).astype(np.int64)
+        folder.write_snapshot_arrays(arrays)
+    return folder.path
 
 
 def synthetic_c2_run(path, b: float = 0.01737, c: float = 0.0003117, n0_light=50, n0_dark=50,

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import TaichiSegError
-from ..recording import load_run  # noqa: F401  (public here since issue 5)
+from ..runfolder import load_run  # noqa: F401  (public here too: taichi_seg.render.load_run)
 
 FORMATS = ("mp4", "gif", "frames")
 
@@ -241,7 +241,7 @@ class MovieObserver:
 
 
 # ---- run folders ----------------------------------------------------------------------------------
-# load_run lives in taichi_seg.recording (shared with `taichi-seg export`); re-exported here.
+# load_run lives in taichi_seg.runfolder (the one reader of the format); re-exported here.
 
 
 def snapshot_frame(arrays: dict, index: int) -> dict:

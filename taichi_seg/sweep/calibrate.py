@@ -167,7 +167,7 @@ def extend_table(out: Path, stage: str, scored: list[dict]) -> list[dict]:
     import csv
     import io
 
-    from ..recording import atomic_write_text
+    from ..runfolder import atomic_write_text
 
     path = Path(out) / "table.json"
     table = json.loads(path.read_text()) if path.exists() else []

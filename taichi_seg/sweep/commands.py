@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from datetime import datetime, timezone
 from pathlib import Path
 
 from ..errors import ConfigError
@@ -21,7 +20,9 @@ def _overrides(items) -> dict:
 
 
 def _stamp() -> str:
-    return datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    from ..runfolder import utc_stamp
+
+    return utc_stamp()
 
 
 def _executor(args):

@@ -84,7 +84,7 @@ def _json_default(x):
 
 
 def _write_json(path: Path, data) -> None:
-    from ..recording import atomic_write_text
+    from ..runfolder import atomic_write_text
 
     atomic_write_text(path, json.dumps(data, indent=1, default=_json_default, allow_nan=True) + "\n")
 
@@ -193,7 +193,7 @@ class SweepFolder:
         return meta, arrays
 
     def write_point(self, pid: str, meta: dict, arrays: Mapping[str, np.ndarray]) -> None:
-        from ..recording import atomic_savez
+        from ..runfolder import atomic_savez
 
         self.points.mkdir(parents=True, exist_ok=True)
         atomic_savez(self.points / f"{pid}.npz", arrays)
@@ -201,7 +201,7 @@ class SweepFolder:
 
 
 def _open_folder(out: Path, plan: Plan, executor_info: dict, command) -> SweepFolder:
-    from ..recording import _utc_now, git_revision, versions
+    from ..runfolder import git_revision, utc_now, versions
 
     folder = SweepFolder(out)
     manifest_path = folder.path / "sweep.json"
@@ -215,7 +215,7 @@ def _open_folder(out: Path, plan: Plan, executor_info: dict, command) -> SweepFo
         manifest = old
     else:
         folder.path.mkdir(parents=True, exist_ok=True)
-        manifest = {"kind": "sweep", "run_settings": settings, "created": _utc_now()}
+        manifest = {"kind": "sweep", "run_settings": settings, "created": utc_now()}
     manifest.update({
         "axes": [{"key": a.key, "values": list(a.values)} for a in plan.spec.axes],
         "axis_keys": plan.axis_keys, "common_overrides": plan.common,
@@ -223,7 +223,7 @@ def _open_folder(out: Path, plan: Plan, executor_info: dict, command) -> SweepFo
         "max_replicas": plan.spec.max_replicas, "arch": plan.spec.arch, "mode": plan.spec.mode,
         "numerics": plan.params[0].numerics_record(),
         "executor": executor_info, "versions": versions(), "git_revision": git_revision(),
-        "command": list(command) if command else None, "status": "running", "updated": _utc_now(),
+        "command": list(command) if command else None, "status": "running", "updated": utc_now(),
     })
     _write_json(manifest_path, manifest)
     return folder
@@ -245,7 +245,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
     Returns:
         The sweep folder.
     """
-    from ..recording import _utc_now
+    from ..runfolder import utc_now
     from .executors import LocalExecutor
 
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
@@ -280,7 +280,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
                   str(exc) if isinstance(exc, TaichiSegError) else f"internal error: {type(exc).__name__}: {exc}")
         try:
             manifest = json.loads((folder.path / "sweep.json").read_text())
-            manifest.update(status="failed", updated=_utc_now(),
+            manifest.update(status="failed", updated=utc_now(),
                             reason=f"{reason}; the finished points are kept: run the same sweep again to go on")
             _write_json(folder.path / "sweep.json", manifest)
         except Exception:  # noqa: BLE001 - the error being raised matters more
@@ -297,7 +297,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
         write_report(folder, plan, rows)
     manifest = json.loads((folder.path / "sweep.json").read_text())
     complete = len(folder.done() & set(plan.ids)) == len(plan.ids)
-    manifest.update(status="completed" if complete else "failed", updated=_utc_now(),
+    manifest.update(status="completed" if complete else "failed", updated=utc_now(),
                     reason=None if complete else "; ".join(failures) or "points missing")
     _write_json(folder.path / "sweep.json", manifest)
     return folder.path
@@ -361,7 +361,7 @@ def load_rows(folder: SweepFolder, plan: Plan) -> list[dict]:
 
 def write_table(folder: SweepFolder, plan: Plan) -> list[dict]:
     """Write sweep.csv (one row per finished point) and return the rows."""
-    from ..recording import atomic_write_text
+    from ..runfolder import atomic_write_text
 
     rows = load_rows(folder, plan)
     header = ["index", "id", *plan.axis_keys, *COLUMNS]
