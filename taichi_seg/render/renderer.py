@@ -186,7 +186,7 @@ class Renderer:
 
     def save_png(self, data, path, replica: int = 0, **kwargs) -> None:
         """Render and write a PNG (atomically: temporary name, then rename)."""
-        from .movie import write_png
+        from .png import write_png
 
         write_png(path, self.render(data, replica, **kwargs))
 
