@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .errors import ConfigError
+from .errors import ConfigError, TaichiSegError
 from .params import PROFILE_HELP, PROFILES, parse_override, profile_overrides
 
 
@@ -43,6 +43,19 @@ def _times(text: str | None):
         raise ConfigError(f"--snapshot-times must be comma-separated seconds, e.g. 60,360,960 (got {text!r})") from None
 
 
+def movie_observers(movie: bool) -> list:
+    """``[taichi_seg.render.movie_factory()]`` for ``--movie`` (else none); one line if the renderer
+    is not available here, before anything is written."""
+    if not movie:
+        return []
+    try:
+        from .render import movie_factory  # imported only for --movie: the renderer has its own kernels
+    except ImportError as exc:
+        raise TaichiSegError(f"--movie needs taichi_seg.render.MovieObserver, which is not available "
+                             f"here ({exc}); record with --snapshot-every and render later") from None
+    return [movie_factory()]
+
+
 def cmd_run(args) -> int:
     from .recording import progress_wanted, run_scenario
 
@@ -52,7 +65,8 @@ def cmd_run(args) -> int:
         n_rough=args.n_rough, groups=_groups(args.groups),
         out=args.out, arch=args.arch, threads=args.threads, snapshot_times=_times(args.snapshot_times),
         snapshot_every=args.snapshot_every, sample_every=args.sample_every, equilibration=args.equilibration,
-        checkpoint_every=args.checkpoint_every, progress=progress_wanted(args.quiet), movie=args.movie,
+        checkpoint_every=args.checkpoint_every, progress=progress_wanted(args.quiet),
+        observers=movie_observers(args.movie),
         command=["taichi-seg", *sys.argv[1:]], force=args.force,
     )
     print(path)
@@ -63,7 +77,7 @@ def cmd_resume(args) -> int:
     from .recording import progress_wanted, resume_run
 
     print(resume_run(args.folder, checkpoint_every=args.checkpoint_every, progress=progress_wanted(args.quiet),
-                     movie=args.movie, force=args.force))
+                     observers=movie_observers(args.movie), force=args.force))
     return 0
 
 

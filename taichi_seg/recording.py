@@ -28,7 +28,7 @@ import threading
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 
@@ -85,6 +85,10 @@ class Schedule:
     def is_snapshot(self, step: int) -> bool:
         return step in self.snapshots
 
+    def fires(self, trigger: str, step: int) -> bool:
+        """Whether an observer with ``trigger`` (:data:`TRIGGERS`) sees ``step``."""
+        return step in {"frames": self.frames, "snapshots": self.snapshots, "samples": self.samples}[trigger]
+
     def next_event(self, step: int) -> int:
         """The first event step after ``step``."""
         return self.events[bisect.bisect_right(self.events, step)]
@@ -122,22 +126,51 @@ def progress_wanted(quiet: bool) -> bool:
     return not quiet and sys.stderr.isatty()
 
 
-# ---- movies ---------------------------------------------------------------------------------------
-def movie_fps(frame_interval: float) -> float:
-    """Frames per second of a live movie: real time (1 / frame interval), kept within 10-30 fps."""
-    if frame_interval <= 0:
-        return 25.0
-    return float(min(30.0, max(10.0, 1.0 / frame_interval)))
+# ---- observers -----------------------------------------------------------------------------------
+#: When the run loop shows an observer a snapshot (its ``trigger``): every movie frame
+#: (``snapshot_every``), every snapshot, or every timeseries sample.
+TRIGGERS = ("frames", "snapshots", "samples")
 
 
-def movie_observer_factory():
-    """``taichi_seg.render.MovieObserver``, or TaichiSegError when the renderer lacks it."""
-    try:
-        from .render import MovieObserver  # imported lazily: the renderer pulls in its own kernels
-    except ImportError as exc:
-        raise TaichiSegError(f"--movie needs taichi_seg.render.MovieObserver, which is not available "
-                             f"here ({exc}); record with --snapshot-every and render later") from None
-    return MovieObserver
+@dataclass(frozen=True)
+class RunContext:
+    """What an observer factory is told about the run it will observe."""
+
+    folder: Path  #: the run folder
+    params: Params  #: the run's resolved parameters (replica 0)
+    plan: RunPlan  #: the resolved plan (``snapshot_every`` [s], ``seconds`` [s], ...)
+    dt: float  #: the time step [s]
+
+
+class Observer(Protocol):
+    """A writer beside the records (HOOMD's writers with triggers): shown snapshots, never the
+    Simulation, so it cannot change the run. ``trigger`` (one of :data:`TRIGGERS`, default
+    "frames") says when; :meth:`close` is called when the run completes, :meth:`abort` when it
+    fails or is interrupted."""
+
+    def __call__(self, snapshot: Snapshot) -> None: ...
+
+    def close(self) -> Any: ...
+
+    def abort(self) -> None: ...
+
+
+#: ``factory(context) -> Observer``, called once the Simulation exists (by a run and by each
+#: resume). A factory may carry ``frame_every`` [s]: the frame interval it needs when the
+#: scenario sets none (a movie: 1 s).
+ObserverFactory = Callable[[RunContext], Observer]
+
+
+def _trigger(observer) -> str:
+    trigger = getattr(observer, "trigger", "frames")
+    if trigger not in TRIGGERS:
+        raise ConfigError(f"observer trigger {trigger!r} is not one of {', '.join(TRIGGERS)}")
+    return trigger
+
+
+def _frame_every(factories: Sequence[ObserverFactory]) -> float | None:
+    wanted = [float(f.frame_every) for f in factories if getattr(f, "frame_every", None)]
+    return min(wanted) if wanted else None
 
 
 # ---- running --------------------------------------------------------------------------------------
@@ -196,7 +229,7 @@ class _Session:
     wall_before: float = 0.0  #: wall seconds of earlier sessions of this run
     checkpoint_every: float = 60.0
     progress: bool = False
-    movie: Any = None
+    observers: list = field(default_factory=list)  #: (trigger, Observer) pairs
     signals: _Signals = field(default_factory=_Signals)
     ckpt: Any = None  #: (state, meta) a resume starts from, or None
     dirty: bool = False  #: records made since the last flush
@@ -256,9 +289,17 @@ class _Session:
             if len(self.found_snaps) > k:
                 self.found_snaps = self._agree(self.snaps, self.found_snaps, k, _same_snapshot)
         self.dirty = True
-        if self.movie is not None and s.is_frame(step):
-            self.movie(snap)
+        for trigger, observer in self.observers:
+            if s.fires(trigger, step):
+                observer(snap)
         return snap
+
+    def attach(self, factories: Sequence[ObserverFactory]) -> None:
+        """Build the observers once the Simulation exists."""
+        context = RunContext(self.folder.path, self.params, self.plan, self.sim.dt)
+        for factory in factories:
+            observer = factory(context)
+            self.observers.append((_trigger(observer), observer))
 
     def drive(self) -> None:
         """Advance from the Simulation's step to the end, recording and checkpointing on the way."""
@@ -316,8 +357,8 @@ def _execute(session: _Session, prepare_fn, fresh: bool) -> Path:
                 session.drive()
                 session.signals.check()
                 session.checkpoint()
-                if session.movie is not None:
-                    session.movie.close()
+                for _, observer in session.observers:
+                    observer.close()
             except BaseException as exc:
                 _fail(session, exc)
                 _reraise(exc, folder)
@@ -347,8 +388,8 @@ def _fail(session: _Session, exc: BaseException) -> None:
         reason = f"internal error: {type(exc).__name__}: {exc}"
     try:
         session.flush()  # records up to the last event are consistent with each other
-        if session.movie is not None:
-            session.movie.abort()  # no half movie; the frames are in snapshots.npz
+        for _, observer in session.observers:
+            observer.abort()  # e.g. no half movie; the frames are in snapshots.npz
     except Exception:  # noqa: BLE001 - the failure being reported matters more
         pass
     # progress never goes back (a resume may start from an older checkpoint, or not get as far as
@@ -387,13 +428,14 @@ def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas
                  threads: int | None = None, mode: str = "auto", snapshot_times: Sequence[float] | None = None,
                  snapshot_every: float | None = None, sample_every: float | None = None,
                  equilibration: float | None = None, checkpoint_every: float = 60.0,
-                 progress: bool = False, movie: bool = False, command: Sequence[str] | None = None,
+                 progress: bool = False, observers: Sequence[ObserverFactory] = (),
+                 command: Sequence[str] | None = None,
                  force: bool = False) -> Path:
     """Run a scenario from start to end and return its run folder.
 
     Everything is validated before the folder is created (bad scenario, variant, override, counts
-    that do not fit, unknown arch, CUDA without a GPU, a cost past :mod:`taichi_seg.limits`,
-    missing renderer), so a bad input leaves nothing on disk; a bad input only the engine sees
+    that do not fit, unknown arch, CUDA without a GPU, a cost past :mod:`taichi_seg.limits`),
+    so a bad input leaves nothing on disk; a bad input only the engine sees
     (a ConfigError while preparing) removes the folder again. A failure during the run (the
     engine's stability guard, Ctrl-C, SIGTERM) marks the folder ``failed`` with the reason, keeps
     every record made so far and re-raises. The folder is locked (``run.lock``) while it runs.
@@ -417,8 +459,9 @@ def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas
         equilibration: frictionless settling time before t = 0 [s] (default: the scenario's).
         checkpoint_every: wall seconds between checkpoints (0: only at the end).
         progress: show a tqdm bar on stderr.
-        movie: feed every frame to ``taichi_seg.render.MovieObserver`` (frames every 1 s if
-            ``snapshot_every`` is 0).
+        observers: observer factories (:data:`ObserverFactory`), e.g. the movie the CLI attaches
+            for ``--movie`` (``taichi_seg.render.movie_factory()``); when the scenario and
+            ``snapshot_every`` set no frame interval, the smallest ``frame_every`` they carry does.
         command: argv to record in the manifest.
         force: go past the soft limits of :mod:`taichi_seg.limits` (steps, replicas, memory).
 
@@ -428,8 +471,9 @@ def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas
     from .scenarios import load_scenario
 
     sc = load_scenario(scenario)
-    if movie and not snapshot_every and not sc.snapshot_every:
-        snapshot_every = 1.0
+    observers = list(observers)
+    if not snapshot_every and not sc.snapshot_every and _frame_every(observers):
+        snapshot_every = _frame_every(observers)
     plan = resolve(sc, variant=variant, seconds=seconds, replicas=replicas, seed=seed, n_smooth=n_smooth,
                    n_rough=n_rough, groups=groups, overrides=overrides, snapshot_times=snapshot_times,
                    snapshot_every=snapshot_every, sample_every=sample_every, equilibration=equilibration,
@@ -437,7 +481,6 @@ def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas
     params = plan.params()
     arch = runtime.check_arch(arch)
     _check_run_options(checkpoint_every, threads)
-    movie_cls = movie_observer_factory() if movie else None
     path = Path(out) if out is not None else RunFolder.default_path(Path(base), plan.scenario, plan.variant)
     folder = RunFolder.create(path, _manifest(plan, params, arch, threads, command))
     try:
@@ -454,8 +497,7 @@ def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas
         prepared = prepare(plan, params, arch=arch, threads=threads, mode=mode)
         s.sim = prepared.simulation
         s.schedule = Schedule.of(plan, s.sim.dt)
-        if movie_cls is not None:
-            s.movie = movie_cls(folder.path, params, fps=movie_fps(plan.snapshot_every))
+        s.attach(observers)
         folder.write_manifest(mode=s.sim.mode, arch=s.sim.arch, dt=s.sim.dt, equilibration={
             "seconds": plan.equilibration,
             "lattice_spacing": [float(x) for x in prepared.spacing],
@@ -474,7 +516,7 @@ def _check_run_options(checkpoint_every, threads) -> None:
 
 
 def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progress: bool = False,
-               movie: bool = False, force: bool = False) -> Path:
+               observers: Sequence[ObserverFactory] = (), force: bool = False) -> Path:
     """Continue a killed, interrupted or failed run from its latest checkpoint.
 
     The Simulation is rebuilt from the manifest's resolved parameters, arch, threads and mode and
@@ -489,6 +531,8 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
     ``resume_notes``.
 
     Args:
+        observers: observer factories, as for :func:`run_scenario` (a resumed movie starts at the
+            checkpoint: the frames before it are in ``snapshots.npz``).
         force: take over a lock that cannot be checked (held from another host, or by a live PID
             that is not a taichi-seg run); a stale lock on this machine is taken over anyway.
 
@@ -509,7 +553,7 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
     mode = m.get("mode") or "auto"
     checkpoint_every = 60.0 if checkpoint_every is None else checkpoint_every
     _check_run_options(checkpoint_every, threads)
-    movie_cls = movie_observer_factory() if movie else None
+    observers = list(observers)
     signals = _Signals()
     with signals:  # from here on an interrupt is never lost (Taichi's import can swallow one)
         arch = runtime.check_arch(arch)  # CUDA without a GPU: one line, nothing written
@@ -532,8 +576,7 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
                                    threads=threads, mode=mode)
             s.sim.load_state(state)
         s.schedule = Schedule.of(plan, s.sim.dt)
-        if movie_cls is not None:
-            s.movie = movie_cls(folder.path, params, fps=movie_fps(plan.snapshot_every))
+        s.attach(observers)
 
     return _execute(session, prepare_fn, fresh=False)
 
@@ -641,4 +684,4 @@ def _times(times: np.ndarray) -> str:
     return ", ".join(f"{t:g}" for t in times[:4]) + ", ..., " + ", ".join(f"{t:g}" for t in times[-2:])
 
 
-__all__ = ["DEFAULT_BASE", "Schedule", "movie_fps", "progress_wanted", "resume_run", "run_scenario", "summarize"]
+__all__ = ["DEFAULT_BASE", "TRIGGERS", "Observer", "ObserverFactory", "RunContext", "Schedule", "progress_wanted", "resume_run", "run_scenario", "summarize"]

@@ -173,10 +173,44 @@ def test_dense_start_beyond_the_engine_default_lattice(tmp_path):
     assert m["status"] == "completed" and m["equilibration"]["lattice_spacing"][0] < 1.05
 
 
-def test_movie_without_renderer_is_a_clean_error(tmp_path, monkeypatch):
+def test_movie_without_renderer_is_a_clean_error(tmp_path, monkeypatch, capsys):
     import sys
 
+    from taichi_seg import cli
+
     monkeypatch.setitem(sys.modules, "taichi_seg.render", None)  # import fails as if not installed
-    with pytest.raises(TaichiSegError, match="--movie needs taichi_seg.render"):
-        run_scenario("c2", movie=True, out=tmp_path / "run")
+    monkeypatch.setattr(cli, "COMMAND_MODULES", ("taichi_seg.commands",))
+    assert cli.main(["run", "c2", "--movie", "--out", str(tmp_path / "run")]) == 2
+    assert "--movie needs taichi_seg.render" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+class _Counter:
+    """An observer that counts what it is shown (trigger: samples)."""
+    trigger = "samples"
+
+    def __init__(self, log):
+        self.log = log
+
+    def __call__(self, snap):
+        self.log.append(("seen", snap.step))
+
+    def close(self):
+        self.log.append(("close",))
+
+    def abort(self):
+        self.log.append(("abort",))
+
+
+def test_observers_see_their_trigger_and_are_closed(tmp_path):
+    log, contexts = [], []
+
+    def factory(context):
+        contexts.append(context)
+        return _Counter(log)
+
+    path = run_scenario("c2", out=tmp_path / "run", observers=[factory], **TINY)
+    rows = RunFolder.open(path).read_timeseries()
+    n_samples = len({r[0] for r in rows})
+    assert len(contexts) == 1 and contexts[0].folder == path and contexts[0].dt > 0
+    assert [e[0] for e in log] == ["seen"] * n_samples + ["close"]

@@ -20,31 +20,9 @@ import numpy as np
 
 from ..errors import TaichiSegError
 from ..runfolder import load_run  # noqa: F401  (public here too: taichi_seg.render.load_run)
+from .png import _imageio, _partial_name, write_png  # noqa: F401  (write_png: public here too)
 
 FORMATS = ("mp4", "gif", "frames")
-
-
-def _imageio():
-    import imageio.v2 as iio
-
-    return iio
-
-
-def _partial_name(path: Path, suffix: str) -> Path:
-    return path.with_name(f".{path.stem}.partial-{os.getpid()}{suffix}")
-
-
-def write_png(path, image: np.ndarray) -> Path:
-    """Write (H, W, 3) uint8 ``image`` as a PNG at ``path`` atomically; returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _partial_name(path, ".png")
-    try:
-        _imageio().imwrite(tmp, image, compress_level=1)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
 
 
 def default_output(run_dir, fmt: str, replica: int = 0) -> Path:
@@ -193,8 +171,8 @@ class MovieWriter:
 class MovieObserver:
     """Callable that renders a Snapshot (or a Simulation's current snapshot) into a movie.
 
-    ``MovieObserver(run_dir, params)`` films replica 0 into ``run_dir/movie.mp4`` (the call
-    ``taichi_seg.recording`` makes for ``taichi-seg run --movie``); ``observer(snapshot)`` or
+    ``MovieObserver(run_dir, params)`` films replica 0 into ``run_dir/movie.mp4`` (what
+    :func:`movie_factory` builds for ``taichi-seg run --movie``); ``observer(snapshot)`` or
     ``observer(sim)`` appends one frame. It only reads what it is given, never changes the
     simulation. :meth:`close` puts the movie in place; :meth:`abort` drops it.
 
@@ -229,6 +207,8 @@ class MovieObserver:
     def path(self) -> Path:
         return self.writer.path
 
+    trigger = "frames"  #: the run loop shows it every movie frame (taichi_seg.recording.TRIGGERS)
+
     def __call__(self, data) -> None:
         snapshot = data.snapshot() if callable(getattr(data, "snapshot", None)) else data
         self.writer.append(self.renderer.render(snapshot, self.replica))
@@ -238,6 +218,26 @@ class MovieObserver:
 
     def abort(self) -> None:
         self.writer.abort()
+
+
+def movie_fps(frame_interval: float) -> float:
+    """Frames per second of a live movie: real time (1 / frame interval [s]), kept within 10-30 fps."""
+    if frame_interval <= 0:
+        return 25.0
+    return float(min(30.0, max(10.0, 1.0 / frame_interval)))
+
+
+def movie_factory(frame_every: float = 1.0, **options):
+    """An observer factory for :func:`taichi_seg.recording.run_scenario` and ``resume_run``: a
+    :class:`MovieObserver` filming each movie frame of the run into its folder, at real time
+    (:func:`movie_fps` of the run's ``snapshot_every``). ``frame_every`` [s]: the frame interval
+    the run takes when its scenario sets none; ``options`` go to :class:`MovieObserver`."""
+    def factory(context) -> MovieObserver:
+        fps = movie_fps(context.plan.snapshot_every)
+        return MovieObserver(context.folder, context.params, fps=fps, **options)
+
+    factory.frame_every = float(frame_every)
+    return factory
 
 
 # ---- run folders ----------------------------------------------------------------------------------
