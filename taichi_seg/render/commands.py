@@ -1,4 +1,4 @@
-"""CLI subcommands ``render`` (film a run folder) and ``view`` (the live GGUI viewer)."""
+"""CLI subcommand ``render`` (film a run folder). ``view`` lives above the package, in ``viewer.commands``."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from .style import COLOUR_MODES, PALETTES
 
 def add_subcommands(subparsers) -> None:
     p = subparsers.add_parser("render", help="render a run folder's snapshots to frames, MP4 or GIF",
-                              description="Render the snapshots of a run folder (snapshots.npz) to "
+                              description="Render the snapshots of a run folder to "
                                           "RUN/movie.mp4, RUN/movie.gif or RUN/frames/000000.png ...")
     p.add_argument("run_dir", metavar="DIR", help="run folder (recordings/<scenario>-<time>/)")
     p.add_argument("--fps", type=float, default=None, help="frames per second (default: real time)")
@@ -32,16 +32,6 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--arch", choices=("cpu", "cuda", "auto"), default="cpu", help="Taichi arch (default cpu)")
     p.set_defaults(func=_render)
 
-    v = subparsers.add_parser("view", help="live GGUI viewer of c1, c2 or a run folder",
-                              description="Open a window that runs c1/c2 live, or replays a run folder.")
-    v.add_argument("target", nargs="?", default="c2", metavar="c1|c2|RUN_DIR",
-                   help="scenario to simulate live, or a run folder to replay (default c2)")
-    v.add_argument("--arch", choices=("cpu", "cuda", "auto"), default="auto", help="Taichi arch (default auto)")
-    v.add_argument("--width", type=int, default=1280, help="window width in pixels (default 1280)")
-    v.add_argument("--palette", choices=sorted(PALETTES), default="paper", help="colours (default paper)")
-    v.add_argument("--seed", type=int, default=0, help="seed of the initial state (default 0)")
-    v.set_defaults(func=_view)
-
 
 def _render(args: argparse.Namespace) -> int:
     from .movie import render_run
@@ -52,9 +42,3 @@ def _render(args: argparse.Namespace) -> int:
                      width=args.width, quality=args.quality)
     print(out)
     return 0
-
-
-def _view(args: argparse.Namespace) -> int:
-    from viewer.app import main as view_main
-
-    return view_main(args.target, arch=args.arch, width=args.width, palette=args.palette, seed=args.seed)
