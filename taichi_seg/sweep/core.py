@@ -32,6 +32,7 @@ import numpy as np
 from ..errors import ConfigError, TaichiSegError
 from . import batch as _batch
 from .grid import GAMMA_KEY, batches, expand, point_id, resolve_point
+from .folder import SweepFolder, json_default, point_curves, write_json
 from .summary import summarize_point
 
 
@@ -73,20 +74,6 @@ class SweepSpec:
                 "sample_every": self.sample_every, "equilibration": self.equilibration,
                 "overrides": {k: self.overrides[k] for k in sorted(self.overrides)},
                 "n_smooth": self.n_smooth, "n_rough": self.n_rough}
-
-
-def _json_default(x):
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(type(x))
-
-
-def _write_json(path: Path, data) -> None:
-    from ..runfolder import atomic_write_text
-
-    atomic_write_text(path, json.dumps(data, indent=1, default=_json_default, allow_nan=True) + "\n")
 
 
 @dataclass
@@ -168,44 +155,12 @@ def _check_cost(spec: SweepSpec, params: list, dt, overrides) -> None:
     limits.check(limits.Cost(cost.steps, cost.sphere_steps, 1.0, 0.0, cost.dt), p, force=spec.force)
 
 
-class SweepFolder:
-    """The files of one sweep (module docstring)."""
-
-    def __init__(self, path: Path):
-        self.path = Path(path)
-        self.points = self.path / "points"
-
-    def done(self) -> set[str]:
-        out = set()
-        if self.points.is_dir():
-            for f in self.points.glob("*.json"):
-                try:
-                    if json.loads(f.read_text()).get("status") == "completed" and f.with_suffix(".npz").exists():
-                        out.add(f.stem)
-                except (OSError, json.JSONDecodeError):
-                    continue
-        return out
-
-    def read_point(self, pid: str) -> tuple[dict, dict]:
-        meta = json.loads((self.points / f"{pid}.json").read_text())
-        with np.load(self.points / f"{pid}.npz") as z:
-            arrays = {k: z[k] for k in z.files}
-        return meta, arrays
-
-    def write_point(self, pid: str, meta: dict, arrays: Mapping[str, np.ndarray]) -> None:
-        from ..runfolder import atomic_savez
-
-        self.points.mkdir(parents=True, exist_ok=True)
-        atomic_savez(self.points / f"{pid}.npz", arrays)
-        _write_json(self.points / f"{pid}.json", meta)  # last: its presence marks the point done
-
-
 def _open_folder(out: Path, plan: Plan, executor_info: dict, command) -> SweepFolder:
     from ..runfolder import git_revision, utc_now, versions
 
     folder = SweepFolder(out)
     manifest_path = folder.path / "sweep.json"
-    settings = json.loads(json.dumps(plan.spec.run_settings(), default=_json_default))
+    settings = json.loads(json.dumps(plan.spec.run_settings(), default=json_default))
     if manifest_path.exists():
         old = json.loads(manifest_path.read_text())
         if old.get("run_settings") != settings:
@@ -225,7 +180,7 @@ def _open_folder(out: Path, plan: Plan, executor_info: dict, command) -> SweepFo
         "executor": executor_info, "versions": versions(), "git_revision": git_revision(),
         "command": list(command) if command else None, "status": "running", "updated": utc_now(),
     })
-    _write_json(manifest_path, manifest)
+    write_json(manifest_path, manifest)
     return folder
 
 
@@ -282,7 +237,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
             manifest = json.loads((folder.path / "sweep.json").read_text())
             manifest.update(status="failed", updated=utc_now(),
                             reason=f"{reason}; the finished points are kept: run the same sweep again to go on")
-            _write_json(folder.path / "sweep.json", manifest)
+            write_json(folder.path / "sweep.json", manifest)
         except Exception:  # noqa: BLE001 - the error being raised matters more
             pass
         raise
@@ -299,7 +254,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
     complete = len(folder.done() & set(plan.ids)) == len(plan.ids)
     manifest.update(status="completed" if complete else "failed", updated=utc_now(),
                     reason=None if complete else "; ".join(failures) or "points missing")
-    _write_json(folder.path / "sweep.json", manifest)
+    write_json(folder.path / "sweep.json", manifest)
     return folder.path
 
 
@@ -378,14 +333,6 @@ def _fmt(v) -> str:
     if isinstance(v, float):
         return "nan" if math.isnan(v) else repr(v)
     return "" if v is None else str(v)
-
-
-def point_curves(folder: SweepFolder, pid: str) -> dict:
-    """time (T,), fractions left (S, 2, T) of one finished point."""
-    _, a = folder.read_point(pid)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        frac = a["n_left"] / a["n0"][:, :, None]
-    return {"time": a["time"], "fraction": frac, "n_left": a["n_left"], "n0": a["n0"]}
 
 
 __all__ = ["COLUMNS", "Plan", "SweepFolder", "SweepSpec", "load_rows", "plan_sweep", "point_curves",

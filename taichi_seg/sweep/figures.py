@@ -73,7 +73,7 @@ def chosen_points(rows, n: int = 6) -> list[dict]:
 
 def escape_panels(folder, plan, rows, stem: str = "fig_escape_panels", n: int = 6) -> Path | None:
     """Fractions left of the crest (mean +- std over seeds) for a few points, with the paper's curve."""
-    from .core import point_curves
+    from .folder import point_curves
 
     pick = chosen_points(rows, n)
     if not pick:
