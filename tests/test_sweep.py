@@ -113,6 +113,31 @@ def test_replica_with_own_parameters_equals_separate_run():
     assert not np.array_equal(np.asarray(together["position"])[0], np.asarray(together["position"])[1])
 
 
+def test_sweep_batch_replica_equals_run_scenario(tmp_path):
+    """One start protocol (MODEL.md §9, scenarios.protocol.prepare): replica 1 of a sweep batch
+    (its own seed and overrides, beside another point) takes bit for bit the path of
+    ``taichi-seg run`` with that seed and those overrides: the same counts at every sample, the
+    same positions and velocities at the end."""
+    from taichi_seg.recording import run_scenario
+    from taichi_seg.runfolder import RunFolder
+
+    common = {"numerics.dt": 9.0e-6}
+    own = {"drive.amplitude": 0.020, "species.smooth.mu_r": 1.6e-3, "contact.restitution": 0.93}
+    a = {"point": "a", "overrides": {"drive.amplitude": 0.017}, "seed": 3}
+    b = {"point": "b", "overrides": own, "seed": 5}
+    kw = dict(seconds=0.25, sample_every=0.05, equilibration=0.02, n_smooth=3, n_rough=3)
+    swept = batch.run_batch(batch.task("c2", [a, b], overrides=common, keep_state=True, **kw))
+    path = run_scenario("c2", replicas=1, seed=5, overrides={**common, **own}, snapshot_times=[], snapshot_every=0,
+                        threads=1, checkpoint_every=0, out=tmp_path / "run", **kw)
+    folder = RunFolder.open(path)
+    assert swept["error"] is None and folder.manifest["dt"] == swept["dt"]
+    counts = [(float(r[2]), float(r[3])) for r in folder.read_timeseries()]
+    assert counts == list(zip(*swept["replicas"][1]["n_left"]))
+    end = folder.read_snapshots()[-1]
+    np.testing.assert_array_equal(end["position"][0], np.asarray(swept["position"])[1])
+    np.testing.assert_array_equal(end["velocity"][0], np.asarray(swept["velocity"])[1])
+
+
 def test_tiny_sweep_end_to_end_and_resume(tmp_path):
     spec = tiny_spec()
     ex = CountingExecutor()

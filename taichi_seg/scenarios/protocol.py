@@ -8,12 +8,14 @@
    starts by sliding), and start a fresh Simulation with the run's parameters at t = 0 with
    reset energy books.
 
-No I/O here; :mod:`taichi_seg.recording` runs the driven part and writes the run folder.
+No I/O here; :mod:`taichi_seg.recording` runs the driven part and writes the run folder, and
+:mod:`taichi_seg.sweep.batch` drives a batch of sweep points from the same start (``replica_params``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -41,12 +43,13 @@ def equilibration_params(params: Params) -> Params:
 
 
 def new_simulation(params: Params, species: np.ndarray, *, arch: str, seed: int, threads=None,
-                   mode: str = "auto"):
+                   mode: str = "auto", replica_params: Sequence[Params] | None = None):
     """A :class:`taichi_seg.Simulation` (imported here: it pulls in Taichi). The caller sets
     positions, velocities, spins and rolling flags (or loads a state) before stepping."""
     from ..simulation import Simulation
 
-    return Simulation(params, species, arch=arch, seed=seed, mode=mode, threads=threads)
+    return Simulation(params, species, arch=arch, seed=seed, mode=mode, threads=threads,
+                      replica_params=None if replica_params is None else list(replica_params))
 
 
 @dataclass
@@ -66,8 +69,20 @@ class Prepared:
     equilibration_kinetic: np.ndarray
 
 
-def prepare(plan, params: Params, *, arch: str = "cpu", threads=None, mode: str = "auto") -> Prepared:
+def prepare(plan, params: Params, *, arch: str = "cpu", threads=None, mode: str = "auto",
+            replica_params: Sequence[Params] | None = None) -> Prepared:
     """Run steps 1-3 of the protocol for ``plan`` (a RunPlan); returns the driven Simulation.
+
+    The one start protocol: ``taichi-seg run`` (:mod:`taichi_seg.recording`) and the sweep's
+    batches (:mod:`taichi_seg.sweep.batch`) both start here, so a sweep point starts as a run
+    with its seed and overrides does, bit for bit.
+
+    Args:
+        plan: the resolved RunPlan (lattice, groups, seeds, equilibration [s]).
+        params: the Simulation's base parameters.
+        replica_params: optional list of R Params differing only in ``params.PER_REPLICA_KEYS``
+            (a sweep batch: one point per replica); the equilibration takes each replica's
+            frictionless, undriven form (:func:`equilibration_params`).
 
     Raises:
         SimulationError: the equilibration became unstable (the engine's guard).
@@ -78,7 +93,8 @@ def prepare(plan, params: Params, *, arch: str = "cpu", threads=None, mode: str 
     kinetic = np.zeros(R)
     if plan.equilibration > 0:
         eq = new_simulation(equilibration_params(params), start.species, arch=arch, seed=plan.seeds[0],
-                            threads=threads, mode=mode)
+                            threads=threads, mode=mode, replica_params=None if replica_params is None else
+                            [equilibration_params(p) for p in replica_params])
         eq.set_state(position=position, velocity=velocity, angular_velocity=np.zeros((R, N, 3)),
                      rolling=np.zeros((R, N), dtype=bool))
         eq.run(plan.equilibration)
@@ -87,7 +103,8 @@ def prepare(plan, params: Params, *, arch: str = "cpu", threads=None, mode: str 
         del eq
     active = start.species >= 0
     species = assign_species(plan, position, active)
-    sim = new_simulation(params, species, arch=arch, seed=plan.seeds[0], threads=threads, mode=mode)
+    sim = new_simulation(params, species, arch=arch, seed=plan.seeds[0], threads=threads, mode=mode,
+                         replica_params=replica_params)
     sim.set_state(position=position, velocity=velocity, angular_velocity=np.zeros((R, N, 3)),
                   rolling=np.zeros((R, N), dtype=bool))
     sim.reset_energy_books()

@@ -2,18 +2,17 @@
 
 :func:`run_batch` is what an executor runs, in this process, in a worker process or on a dask
 worker: its argument and result are plain dicts (picklable, JSON-able), and it initialises Taichi
-itself (through :class:`taichi_seg.Simulation`). It follows the C2 start protocol of MODEL.md
-section 9 as :mod:`taichi_seg.scenarios.protocol` does, with per-replica parameters:
+itself (through :class:`taichi_seg.Simulation`). It starts with the one start protocol of MODEL.md
+section 9, :func:`taichi_seg.scenarios.protocol.prepare` with per-replica parameters (lattice and
+velocities with one seed per replica, so a seed gives the same start whatever point it is paired
+with: common random numbers; frictionless, undriven equilibration, each replica with its own
+frictionless parameters; random species, zero spins), then drives the batch with each replica's
+parameters, sampling the counts left of the crest every ``sample_every`` seconds.
 
-1. lattice positions and random velocities from the scenario's builders, one seed per replica
-   (a seed gives the same start whatever point it is paired with: common random numbers);
-2. frictionless, undriven equilibration, each replica with its own (frictionless) parameters;
-3. random species, zero spins, then the driven run with each replica's parameters, sampling the
-   counts left of the crest every ``sample_every`` seconds.
-
-A replica with given parameters therefore evolves exactly as a batch holding only that replica
-(tests check this), provided the time step is the same: ``numerics.dt = "auto"`` follows the
-batch's first point, so the sweep pins ``numerics.dt`` to one number for every point.
+A replica with given parameters therefore evolves exactly as a batch holding only that replica,
+and as ``taichi-seg run`` with its seed and overrides (tests check both), provided the time step
+is the same: ``numerics.dt = "auto"`` follows the batch's first point, so the sweep pins
+``numerics.dt`` to one number for every point.
 """
 
 from __future__ import annotations
@@ -73,9 +72,7 @@ def run_batch(t: dict) -> dict:
     import socket
 
     from ..errors import SimulationError
-    from ..scenarios.builders import assign_species, initial_state
-    from ..scenarios.protocol import equilibration_params
-    from ..simulation import Simulation
+    from ..scenarios.protocol import prepare
 
     start_wall = _time.perf_counter()
     plan = _plan(t)
@@ -83,26 +80,11 @@ def run_batch(t: dict) -> dict:
     rps = [base.with_overrides(r["overrides"]) for r in t["replicas"]]
     base = rps[0]
     R = len(rps)
-    start = initial_state(plan, base)
-    N = start.species.shape[1]
-    position, velocity = start.position, start.velocity
-    kw = dict(arch=t["arch"], seed=plan.seeds[0], mode=t["mode"], threads=t["threads"])
-    if plan.equilibration > 0:
-        eq = Simulation(equilibration_params(base), start.species,
-                        replica_params=[equilibration_params(p) for p in rps], **kw)
-        eq.set_state(position=position, velocity=velocity, angular_velocity=np.zeros((R, N, 3)),
-                     rolling=np.zeros((R, N), dtype=bool))
-        eq.run(plan.equilibration)
-        snap = eq.snapshot()
-        position, velocity = snap.position.copy(), snap.velocity.copy()
-        del eq
-    species = assign_species(plan, position, start.species >= 0)
-    sim = Simulation(base, species, replica_params=rps, **kw)
-    sim.set_state(position=position, velocity=velocity, angular_velocity=np.zeros((R, N, 3)),
-                  rolling=np.zeros((R, N), dtype=bool))
-    sim.reset_energy_books()
+    sim = prepare(plan, base, arch=t["arch"], threads=t["threads"], mode=t["mode"], replica_params=rps).simulation
+    start_snap = sim.snapshot()
+    species = start_snap.species
     crest = base.crest_x
-    times, counts = [0.0], [sim.snapshot().count_left_of(crest)]
+    times, counts = [0.0], [start_snap.count_left_of(crest)]
     error = None
 
     steady = {}  # wall clock and step count at the first sample: kernel compilation is behind it
