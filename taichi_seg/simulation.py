@@ -461,7 +461,7 @@ class Simulation:
 
     def _elastic_energy(self, x: np.ndarray, active: np.ndarray) -> np.ndarray:
         """Spring energy (1/2) k delta^2 of every pair and wall contact now, (R,) [J]."""
-        from scipy.spatial import cKDTree
+        from .physics.overlaps import pair_overlaps
 
         out = np.zeros(self.R)
         r_ = self.radius
@@ -469,19 +469,8 @@ class Simulation:
             pos = x[r][active[r]]
             if len(pos) == 0:
                 continue
-            if self.periodic:
-                pts = pos.copy()
-                pts[:, 1] = np.mod(pts[:, 1], self.width)
-                tree = cKDTree(pts, boxsize=[1e6 * self.length, self.width])
-            else:
-                pts = pos
-                tree = cKDTree(pts)
-            pairs = tree.query_pairs(self.d, output_type="ndarray")
-            if len(pairs):
-                dr = pts[pairs[:, 0]] - pts[pairs[:, 1]]
-                if self.periodic:
-                    dr[:, 1] -= self.width * np.round(dr[:, 1] / self.width)
-                delta = self.d - np.linalg.norm(dr, axis=1)
+            delta = pair_overlaps(pos, self.d, self.length, self.width, self.periodic)
+            if len(delta):
                 out[r] += 0.5 * self.k * np.sum(delta**2)
             walls = [np.maximum(r_ - pos[:, 0], 0), np.maximum(pos[:, 0] - (self.length - r_), 0)]
             if not self.periodic:

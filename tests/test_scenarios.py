@@ -200,3 +200,18 @@ def test_c1_disordered_scenario_starts_without_a_lattice():
         order[name] = structure(start.position[0], params.spheres.diameter,
                                 box=(params.box.length, params.box.width)).psi6_global
     assert order["c1"] > 0.95 and order["c1-disordered"] < 0.6
+
+
+def test_max_overlap_sees_pairs_across_the_periodic_seam():
+    """Two spheres 0.2 d apart across y = 0 = W of a periodic box overlap by 0.8 d, as the
+    engine's elastic energy counts them (both use physics.overlaps.pair_overlaps)."""
+    from taichi_seg.physics.overlaps import pair_overlaps
+
+    params = resolve("c1").params().with_overrides({"box.transverse": "periodic"})
+    d, L, W = params.spheres.diameter, params.box.length, params.box.width
+    pos = np.array([[[0.5 * L, 0.1 * d], [0.5 * L, W - 0.1 * d]]])
+    active = np.ones((1, 2), bool)
+    assert max_overlap(pos, active, params)[0] == pytest.approx(0.8)
+    assert pair_overlaps(pos[0], d, L, W, periodic=True) == pytest.approx([0.8 * d])
+    walled = params.with_overrides({"box.transverse": "walls"})  # no seam: only the walls touch (0.4 d)
+    assert max_overlap(pos, active, walled)[0] == pytest.approx(0.4)

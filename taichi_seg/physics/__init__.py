@@ -4,6 +4,8 @@
   two spheres, or a sphere and a wall (MODEL.md sections 4 and 5).
 - :mod:`.substrate`: the velocity-level roll/slide projection and rolling friction (section 3).
 - :mod:`.hill`: the bent-plate profile of C2 and its slope force (section 6).
+- :mod:`.overlaps`: pair overlaps on the host (numpy), periodic-aware, for the energy books and
+  the start protocol's check.
 
 The functions take every input as an argument and return a vector, so they hold no state; the
 step order that calls them is written once, in :mod:`taichi_seg.simulation`.

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..params import ABSENT, GRAVITY, ROUGH, SMOOTH, Params
+from ..physics.overlaps import pair_overlaps
 
 #: Smallest lattice spacing [d] the builder shrinks to when the spheres do not fit otherwise.
 MIN_SPACING = 1.01
@@ -235,7 +236,8 @@ def assign_species(plan, position: np.ndarray, active: np.ndarray) -> np.ndarray
 def max_overlap(position: np.ndarray, active: np.ndarray, params: Params) -> np.ndarray:
     """Largest overlap of each replica, pairs and walls, as a fraction of d.
 
-    Pair overlap ``d - |r_ij|``; wall overlap ``R - x`` etc. against the four walls (the y walls
+    Pair overlap ``d - |r_ij|`` (across the seam too in a periodic box:
+    :func:`taichi_seg.physics.overlaps.pair_overlaps`, as the engine's energy); wall overlap ``R - x`` etc. against the four walls (the y walls
     only when ``box.transverse == "walls"``). Zero when nothing touches.
 
     Returns:
@@ -249,11 +251,9 @@ def max_overlap(position: np.ndarray, active: np.ndarray, params: Params) -> np.
         if len(p) == 0:
             continue
         worst = 0.0
-        if len(p) >= 2:
-            pairs = cKDTree(p).query_pairs(d, output_type="ndarray")
-            if len(pairs):
-                dist = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1)
-                worst = max(worst, float(np.max(d - dist)))
+        delta = pair_overlaps(p, d, L, W, params.box.transverse == "periodic")
+        if len(delta):
+            worst = max(worst, float(np.max(delta)))
         walls = [0.5 * d - p[:, 0], p[:, 0] - (L - 0.5 * d)]
         if params.box.transverse == "walls":
             walls += [0.5 * d - p[:, 1], p[:, 1] - (W - 0.5 * d)]
