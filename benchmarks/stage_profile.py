@@ -25,7 +25,6 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -133,7 +132,7 @@ def main(argv=None) -> int:
     from taichi_seg import runtime
 
     runtime.ensure("cpu", "f64", threads=1)
-    classes, Probe = variants()
+    classes, Probe = variants()  # noqa: N806 (a class)
     result = {"date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), "profile": args.profile,
               "steps": args.steps, "rounds": args.rounds, "threads": 1, "mode": "serial", "systems": {}}
     for system in args.systems.split(","):

@@ -27,7 +27,6 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-import numpy as np
 
 from taichi_seg.params import GRAVITY, load_params
 from taichi_seg.sweep.batch import run_batch, task

@@ -7,7 +7,6 @@ messages and the progress bar go to stderr.
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 from .errors import ConfigError, TaichiSegError

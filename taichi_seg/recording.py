@@ -684,4 +684,5 @@ def _times(times: np.ndarray) -> str:
     return ", ".join(f"{t:g}" for t in times[:4]) + ", ..., " + ", ".join(f"{t:g}" for t in times[-2:])
 
 
-__all__ = ["DEFAULT_BASE", "TRIGGERS", "Observer", "ObserverFactory", "RunContext", "Schedule", "progress_wanted", "resume_run", "run_scenario", "summarize"]
+__all__ = ["DEFAULT_BASE", "TRIGGERS", "Observer", "ObserverFactory", "RunContext", "Schedule", "progress_wanted",
+           "resume_run", "run_scenario", "summarize"]

@@ -278,7 +278,8 @@ class RunLock:
                     os.close(fd)
                     raise TaichiSegError(
                         f"{folder} is locked by pid {pid} on host {old.get('host')} (since {old.get('since')}), "
-                        f"which cannot be checked from here; if that process is gone: taichi-seg resume --force {folder}")
+                        f"which cannot be checked from here; if that process is gone: "
+                        f"taichi-seg resume --force {folder}")
                 if old.get("host") == host and isinstance(pid, int) and pid != os.getpid() \
                         and _pid_alive(pid, old.get("start")) and not force:
                     os.close(fd)  # no flock here, but the PID is alive: refuse rather than race

@@ -16,7 +16,7 @@ import os
 import sys
 from dataclasses import dataclass
 
-from .errors import ConfigError, TaichiSegError
+from .errors import ConfigError
 
 ARCHES = ("cpu", "cuda", "auto")
 CUDA_UNAVAILABLE = "CUDA was requested but Taichi could not start on a GPU here; use --arch cpu"

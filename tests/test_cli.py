@@ -5,7 +5,6 @@ checkpoint ends bit-identical (CPU, engine serial mode, one thread) to an uninte
 """
 
 import json
-import os
 import shutil
 import signal
 import subprocess

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import taichi_seg as ts
-from engine_helpers import flat, frictionless, random_pack
+from engine_helpers import frictionless, random_pack
 
 D = 4.05e-3
 

@@ -18,7 +18,8 @@ from taichi_seg import cli
 from taichi_seg.analysis.synthetic import synthetic_c2_run
 from taichi_seg.errors import ConfigError, TaichiSegError
 from taichi_seg.params import load_params
-from taichi_seg.runfolder import CHECKPOINTS, LOCK, MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder, RunLock, atomic_write_text
+from taichi_seg.runfolder import (CHECKPOINTS, LOCK, MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder, RunLock,
+                                  atomic_write_text)
 
 SHORT = ["--seconds", "0.1", "--quiet"]
 

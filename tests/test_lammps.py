@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 from taichi_seg.interop import crosscheck as C
-from taichi_seg.interop import formats
 from taichi_seg.interop import lammps as L
 from taichi_seg.params import GRAVITY, load_params
 

@@ -4,7 +4,6 @@
 (k = 1e3 m g/d, dt = t_c/30). An explicit contact.stiffness or numerics.dt wins over the profile.
 """
 
-import argparse
 import json
 import math
 

@@ -172,7 +172,8 @@ def test_tiny_sweep_end_to_end_and_resume(tmp_path):
 
 
 @pytest.mark.slow  # ~55 s: starts a dask LocalCluster (CI runs it in the slow pass)
-@pytest.mark.skipif(not dask_available(), reason="dask.distributed is not installed (pip install 'taichi-seg[cluster]')")
+@pytest.mark.skipif(not dask_available(),
+                    reason="dask.distributed is not installed (pip install 'taichi-seg[cluster]')")
 def test_dask_local_cluster_two_workers(tmp_path):
     spec = tiny_spec(axes=(parse_axis("drive.gamma=0.12,0.14"),), seeds=1)
     out = run_sweep(spec, tmp_path / "dask", DaskExecutor(None, workers=2), log=lambda s: None, figures=False)

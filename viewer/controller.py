@@ -105,7 +105,9 @@ class ViewerController:
     def params(self):
         """The parameters in force (live) or of the shown replica (replay)."""
         if self.live:
-            return self.sim.replica_params[self.replica] if getattr(self.sim, "replica_params", None) else self.sim.params
+            if getattr(self.sim, "replica_params", None):
+                return self.sim.replica_params[self.replica]
+            return self.sim.params
         if self.replica_params and self.replica < len(self.replica_params):
             return self.replica_params[self.replica]
         return self.base_params

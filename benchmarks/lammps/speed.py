@@ -90,8 +90,10 @@ def main(argv=None) -> int:
         print(run_ours_worker(args.steps, args.worker))
         return 0
     runs = {"lammps_1rank": [], "ours_1thread": [], "lammps_2ranks": [], "ours_2threads": []}
-    order = (("lammps_1rank", lambda: run_lammps(args.steps, 1, args.lammps_skin)), ("ours_1thread", lambda: run_ours(args.steps, 1)),
-             ("lammps_2ranks", lambda: run_lammps(args.steps, 2, args.lammps_skin)), ("ours_2threads", lambda: run_ours(args.steps, 2)))
+    order = (("lammps_1rank", lambda: run_lammps(args.steps, 1, args.lammps_skin)),
+             ("ours_1thread", lambda: run_ours(args.steps, 1)),
+             ("lammps_2ranks", lambda: run_lammps(args.steps, 2, args.lammps_skin)),
+             ("ours_2threads", lambda: run_ours(args.steps, 2)))
     for k in range(args.rounds):
         for name, fn in order:
             rate = fn()
@@ -112,7 +114,8 @@ def main(argv=None) -> int:
         print(f"  {name:30s} {v:.3f}")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"n": 2000, "steps": args.steps, "lammps_skin": args.lammps_skin, "rounds": args.rounds, "runs": runs, "median": med,
+    out.write_text(json.dumps({"n": 2000, "steps": args.steps, "lammps_skin": args.lammps_skin, "rounds": args.rounds,
+                               "runs": runs, "median": med,
                                "ratios": ratios, "cpu_count": os.cpu_count(), "machine": platform.machine(),
                                "processor": platform.processor(), "python": platform.python_version()}, indent=1))
     print(f"wrote {out}", file=sys.stderr)

@@ -253,5 +253,6 @@ def synthetic_record(n_excursions, tail_length, edge: float, crest_x: float, bin
             "edge_x0": edge, "edge_dx": 0.0}
 
 
-__all__ = ["CEILING_MARGIN", "TAIL_QUANTILE", "EscapeAnatomy", "MIN_CROSSINGS", "REGIMES", "SpeciesAnatomy", "climb_ratio",
+__all__ = ["CEILING_MARGIN", "TAIL_QUANTILE", "EscapeAnatomy", "MIN_CROSSINGS", "REGIMES", "SpeciesAnatomy",
+           "climb_ratio",
            "compute", "default_tail_start", "kappa_of", "regime", "synthetic_record"]

@@ -73,7 +73,8 @@ def _c1_lines(an: dict, rel: str, base: Path) -> list[str]:
     mix = an.get("mixing") or {}
     st = an.get("structure") or {}
     lines = _figures(base, rel) + [
-             "| t [s] | replica | P(n) chi2 p | shuffle p | mixing index | psi6 local | psi6 global | defects | MSD light / dark [d²] |",
+             "| t [s] | replica | P(n) chi2 p | shuffle p | mixing index | psi6 local | psi6 global | defects "
+             "| MSD light / dark [d²] |",
              "|---|---|---|---|---|---|---|---|---|"]
     times = list(st.get("times", []))
     for panel in mix.get("panels", []):
@@ -99,7 +100,8 @@ def _escape_lines(an: dict, rel: str, paper: tuple | None, base: Path) -> list[s
     lines = _figures(base, rel)
     groups = (an.get("escape") or {}).get("groups", [])
     if groups:
-        lines += ["| group | species | N0 | left at the end (mean ± std) | fit b [1/s] | fit c [1/s] | the model describes it? |",
+        lines += ["| group | species | N0 | left at the end (mean ± std) | fit b [1/s] | fit c [1/s] "
+                  "| the model describes it? |",
                   "|---|---|---|---|---|---|---|"]
         for g in groups:
             label = ", ".join(f"{k}={v}" for k, v in (g.get("label") or {}).items()) or "all"
@@ -188,7 +190,8 @@ def write_gallery(repro_dir, gallery_dir, command: str = "taichi-seg reproduce -
               "Per run: `manifest.json` (parameters, seeds, versions, git revision, wall time), `timeseries.csv`, "
               "`analysis.json`, `anatomy.npz`, the figures as PNG, and for C1 `snapshots_panels.npz` (the panel "
               "snapshots, float32). The whole run folders (checkpoints, every snapshot) stay with whoever ran them.",
-              "", f"Gallery size: {size / 1e6:.1f} MB" + (" (over the ~20 MB budget)" if size > SIZE_BUDGET else "") + "."]
+              "", f"Gallery size: {size / 1e6:.1f} MB"
+              + (" (over the ~20 MB budget)" if size > SIZE_BUDGET else "") + "."]
     readme = out / "README.md"
     readme.write_text("\n".join(lines) + "\n")
     return readme

@@ -298,7 +298,8 @@ def _protocol_lines(label: str, runs: Mapping[str, Path], analyses: Mapping[str,
         groups = man.get("groups") or []
         sizes = sorted({g.get("n0") for g in groups if isinstance(g, dict) and g.get("n0") is not None})
         sph = f"{man.get('n_slots')}" + (f" (N0 = {', '.join(map(str, sizes))})" if sizes else "")
-        status = man.get("status", "?") + (f": {man['reason']}" if man.get("status") == "failed" and man.get("reason") else "")
+        failed = man.get("status") == "failed" and man.get("reason")
+        status = man.get("status", "?") + (f": {man['reason']}" if failed else "")
         lines.append(f"| {key} | {man.get('scenario')} / {man.get('variant') or '-'} | {man.get('replicas')} | "
                      f"{sph} | {_num(man.get('seconds'), 'g')} | {status} | {_num(man.get('wall_seconds'), '.0f')} | "
                      f"`{path}` |")
@@ -427,9 +428,11 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
     lines.append("")
     if calibrated_runs or len(sets) > 1:
         cal = calibration or {}
-        lines += [f"## Second column: {cal.get('kind', 'calibrated')} set", "", f"Name: {cal.get('name', 'calibrated')}.",
+        lines += [f"## Second column: {cal.get('kind', 'calibrated')} set", "",
+                  f"Name: {cal.get('name', 'calibrated')}.",
                   f"How it was found: {cal.get('how', 'not stated')}.", "",
-                  "Overrides (dotted keys, SI units): `" + json.dumps(cal.get("overrides", {}), sort_keys=True) + "`", ""]
+                  "Overrides (dotted keys, SI units): `" + json.dumps(cal.get("overrides", {}), sort_keys=True) + "`",
+                  ""]
         if cal.get("scenarios"):
             lines += ["Scenarios run instead of the paper's: " + ", ".join(
                 f"`{a}` -> `{b}`" for a, b in sorted(cal["scenarios"].items())) + "", ""]

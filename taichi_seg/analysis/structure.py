@@ -6,7 +6,8 @@ These numbers say how crystalline a snapshot is and how far each species has mov
 
 - **psi6** of sphere j: ``psi6_j = (1/n_j) sum_k exp(6 i theta_jk)`` over its n_j neighbours closer
   than ``cutoff`` (default "auto": 1.35 x the median nearest-neighbour distance, between a
-  triangular lattice's first shell, a, and its second, 1.73 a; ~1.4 d in a pack at 80 % area). ``|psi6_j|`` is 1 in a perfect triangular lattice, ~0 in a square one or a gas.
+  triangular lattice's first shell, a, and its second, 1.73 a; ~1.4 d in a pack at 80 % area).
+  ``|psi6_j|`` is 1 in a perfect triangular lattice, ~0 in a square one or a gas.
   ``psi6_local`` is the mean of ``|psi6_j|``; ``psi6_global`` is ``|mean psi6_j|`` (one orientation
   for the whole pack: low in a polycrystal even when every grain is perfect).
 - **defect fraction**: the share of spheres with a coordination other than 6.

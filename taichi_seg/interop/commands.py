@@ -1,7 +1,8 @@
 """Subcommand ``export`` of the ``taichi-seg`` command: a run's snapshots for OVITO, ParaView, LAMMPS.
 
 ``taichi-seg export DIR --format lammps-dump|xyz [--out FOLDER]`` reads the snapshots and the
-manifest of a run folder (:func:`taichi_seg.runfolder.load_run`) and writes one file per replica, one frame per snapshot:
+manifest of a run folder (:func:`taichi_seg.runfolder.load_run`) and writes one file per replica, one
+frame per snapshot:
 ``replica<r>.lammpstrj`` (LAMMPS ``dump custom``: id type x y z radius vx vy vz omegax omegay
 omegaz) or ``replica<r>.xyz`` (extended XYZ). Default output folder: ``DIR/export-<format>/``.
 The written paths go to stdout. Formats: :mod:`taichi_seg.interop.formats`.

@@ -306,7 +306,8 @@ def into_wall(codes=CODES, v: float = 0.1) -> list[Row]:
 
 # ---- the C1 tray ----------------------------------------------------------------------------------
 def c1_initial_state(params: Params, n: int = 2000, spacing: float = 4.2e-3, speed: float = 0.05, seed: int = 1):
-    """C1's start: a hexagonal lattice (as the LAMMPS reference deck's mk_c1_data.py, benchmarks/lammps/), rough left of L/2
+    """C1's start: a hexagonal lattice (as the LAMMPS reference deck's mk_c1_data.py, benchmarks/lammps/),
+    rough left of L/2
     and smooth right, Gaussian in-plane velocities (std ``speed`` [m/s] per component), no spin.
 
     Returns: position (n, 2) [m], species (n,), velocity (n, 2) [m/s], omega (n, 3), rolling (n,).

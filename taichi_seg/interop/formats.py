@@ -353,7 +353,8 @@ def check_initial_state(data: dict, params, source: str = "") -> None:
         raise ConfigError(f"{source}: sphere densities differ from spheres.density = {rho} kg/m^3")
     r = 0.5 * d
     x, y = data["position"][:, 0], data["position"][:, 1]
-    outside = (x < r - 1e-12) | (x > params.box.length - r + 1e-12) | (y < r - 1e-12) | (y > params.box.width - r + 1e-12)
+    eps = 1e-12
+    outside = (x < r - eps) | (x > params.box.length - r + eps) | (y < r - eps) | (y > params.box.width - r + eps)
     if outside.any():
         k = int(np.nonzero(outside)[0][0])
         raise ConfigError(f"{source}: atom {int(data['ids'][k])} at ({x[k]:.6g}, {y[k]:.6g}) m is not inside the "

@@ -17,10 +17,12 @@ from .movie import (FORMATS, MovieObserver, MovieWriter, default_output, load_ru
                     render_run, sample_movie, write_png)
 from .renderer import BACKENDS, Renderer
 from .scene import Frame, Layout, centre_colour, palette_contrast
-from .style import COLOUR_MODES, MIN_CONTRAST, PALETTES, Palette, RenderStyle, contrast_ratio, palette, relative_luminance
+from .style import (COLOUR_MODES, MIN_CONTRAST, PALETTES, Palette, RenderStyle, contrast_ratio, palette,
+                    relative_luminance)
 
 __all__ = [
     "BACKENDS", "COLOUR_MODES", "FORMATS", "Frame", "Layout", "MIN_CONTRAST", "MovieObserver", "MovieWriter",
     "PALETTES", "Palette", "RenderStyle", "Renderer", "centre_colour", "contrast_ratio", "default_output",
-    "load_run", "movie_factory", "movie_fps", "palette", "palette_contrast", "relative_luminance", "render_run", "sample_movie", "write_png",
+    "load_run", "movie_factory", "movie_fps", "palette", "palette_contrast", "relative_luminance", "render_run",
+    "sample_movie", "write_png",
 ]

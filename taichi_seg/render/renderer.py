@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import TaichiSegError
 from .scene import Frame, Layout, disc_colours, paint_background
-from .style import RenderStyle, palette
+from .style import RenderStyle
 from .text import draw_text
 
 BACKENDS = ("taichi", "ggui", "numpy")

@@ -237,7 +237,8 @@ def max_overlap(position: np.ndarray, active: np.ndarray, params: Params) -> np.
     """Largest overlap of each replica, pairs and walls, as a fraction of d.
 
     Pair overlap ``d - |r_ij|`` (across the seam too in a periodic box:
-    :func:`taichi_seg.physics.overlaps.pair_overlaps`, as the engine's energy); wall overlap ``R - x`` etc. against the four walls (the y walls
+    :func:`taichi_seg.physics.overlaps.pair_overlaps`, as the engine's energy); wall overlap
+    ``R - x`` etc. against the four walls (the y walls
     only when ``box.transverse == "walls"``). Zero when nothing touches.
 
     Returns:

@@ -64,7 +64,8 @@ def run_batch(t: dict) -> dict:
         "n_left": [[T] smooth, [T] rough], "anatomy": {"reach_hist": [2][B], "exposure": [2]}}, ...],
         "anatomy": {bin_width, crest_x, edge_x0, edge_dx} (MODEL.md section 13), "wall_seconds" (all of it),
         "run_wall_seconds" (the driven run: its first launch compiles the kernels),
-        "steady_wall_seconds" and "steady_steps" (from the first sample to the end, compiled), "dt", "error": None | str,
+        "steady_wall_seconds" and "steady_steps" (from the first sample to the end, compiled), "dt",
+        "error": None | str,
         "host"}``, plus ``"position"``/``"velocity"`` (R, N, 2) lists with ``keep_state``.
         An unstable replica (the engine's guard) ends the batch with ``error`` set and the
         counts recorded so far.

@@ -131,7 +131,8 @@ def add_subcommands(subparsers) -> None:
                    help="swept key (repeat); also KEY=a,b,c; drive.gamma sweeps Gamma via the amplitude")
     p.add_argument("--seeds", type=int, default=4, help="seeds per point")
     p.add_argument("--seconds", type=float, default=600.0, help="driven time [s]")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="fixed override for every point (drive.gamma=G sets the amplitude for Gamma G)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="fixed override for every point (drive.gamma=G sets the amplitude for Gamma G)")
     p.add_argument("--out", help="sweep folder (resumed if it holds the same sweep)")
     p.add_argument("--arch", default="cpu", help="cpu or cuda")
     p.add_argument("--no-figures", action="store_true", help="skip figures and report")

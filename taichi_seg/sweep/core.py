@@ -229,7 +229,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
             if result["error"]:
                 failures.append(result["error"])
             log(f"sweep: batch {k + 1}/{len(tasks)} ({len(groups[bi])} points, {len(groups[bi]) * spec.seeds} "
-                f"replicas) in {result['wall_seconds']:.1f} s" + (f"; FAILED: {result['error']}" if result["error"] else ""))
+                f"replicas) in {result['wall_seconds']:.1f} s"
+                + (f"; FAILED: {result['error']}" if result["error"] else ""))
     except BaseException as exc:  # a worker's error, Ctrl-C, SIGTERM: sweep.json must not say "running"
         reason = ("interrupted" if isinstance(exc, KeyboardInterrupt) else
                   str(exc) if isinstance(exc, TaichiSegError) else f"internal error: {type(exc).__name__}: {exc}")
