@@ -44,6 +44,7 @@ from .snapshot import DISSIPATION_CHANNELS, Snapshot
 ti = runtime._taichi()
 
 from .physics.contact import contact_force  # noqa: E402
+from .physics.walls import wall_distance, wall_force  # noqa: E402
 from .physics.hill import foot_factors, plane_factors, slope_factors  # noqa: E402
 from .physics.substrate import project, rolling_friction  # noqa: E402
 
@@ -627,10 +628,81 @@ class Simulation:
         return books
 
     @ti.func
-    def _wall(self, r, i, dist, normal, nu):
-        """contact_force with a wall at distance ``dist`` along inward ``normal`` (MODEL.md 5)."""
-        return contact_force(dist * normal, self.v[r, i], self.w[r, i][2], self.radius, self.radius,
-                             self.k_wall, self.rp_gamma[r][1], self.mass, nu)
+    def _wall_forces(self, r, i, x, v, wz, mu, pair_force, pair_torque):
+        """Step 1, walls (MODEL.md 5): each touching wall's force and torque added, wall by wall,
+        to the pair sums of sphere i; an overlap past the guard is flagged. Returns vec4
+        ``(F_x, F_y, tau_z, P_walls)``: the sums [N], [N m] and the walls' dissipated power [W]."""
+        nu_w = self.rp_nu[r][1]
+        if ti.static(self.nu_wall_species):
+            nu_w = mu[1]
+        force = ti.Vector([pair_force[0], pair_force[1]])
+        torque = pair_torque
+        p_wall = 0.0
+        for axis, sign, origin in ti.static(self._walls):
+            dist = wall_distance(x, axis, sign, origin)
+            if dist < self.radius:
+                res = wall_force(dist, axis, sign, v, wz, self.radius, self.k_wall, self.rp_gamma[r][1], self.mass,
+                                 nu_w)
+                force += ti.Vector([res[0], res[1]])
+                torque += res[2]
+                p_wall += res[3] + res[4]
+                if res[5] > self.max_overlap:
+                    self._flag(r, _E_OVERLAP, i, res[5])
+        return ti.Vector([force[0], force[1], torque, p_wall])
+
+    @ti.func
+    def _plate_forces(self, r, i, x, v, mu, shared):
+        """Step 1, the plate (MODEL.md 1, 3.3, 6): vec5 ``(load, F_gravity, F_drive, F_roll_x,
+        F_roll_y)``: the normal load m g cos [N], the slope force -m g sin along x [N], the
+        pseudo-force m A w^2 sin(w t_n) [N] and the rolling friction [N] (rolling spheres only,
+        unless open choice 5 applies it while sliding too)."""
+        sc = plane_factors(x[0], self.crest_x, ti.Vector([shared[1], shared[2]]), ti.Vector([shared[3], shared[4]]))
+        if ti.static(self.foot_x > 0):
+            sc = foot_factors(x[0], self.foot_x, sc)
+        m = self.mass
+        load = m * GRAVITY * sc[1]
+        f_gravity = -m * GRAVITY * sc[0]
+        drive = self.rp_drive[r]
+        f_drive = m * drive[0] * drive[1] * drive[1] * shared[0]
+        f_roll = ti.Vector([0.0, 0.0])
+        if self.rolling[r, i] == 1 or ti.static(self.roll_always):
+            f_roll = rolling_friction(v, mu[2], load, self.roll_factor, m, self.dt)
+        return ti.Vector([load, f_gravity, f_drive, f_roll[0], f_roll[1]])
+
+    @ti.func
+    def _drift_and_guards(self, r, i, sp, x, v_new, w_new, e_after):
+        """Step 4 (MODEL.md 7): ``x_{n+1} = x_n + dt v_{n+1}``, the periodic wrap, the guards
+        (outside the box, NaN), the absorbing right wall, the list check and the escape anatomy;
+        stores x, v, w of sphere i. Returns the energy absorbed with the sphere [J] (0 if kept)."""
+        absorbed = 0.0
+        v_end = ti.Vector([v_new[0], v_new[1]])
+        w_end = ti.Vector([w_new[0], w_new[1], w_new[2]])
+        x_new = x + self.dt * v_end
+        if ti.static(self.periodic):
+            x_new[1] -= self.width * ti.floor(x_new[1] / self.width)
+        # guards: NaN anywhere shows as a failed comparison
+        if not (ti.abs(x_new[0] - 0.5 * self.length) < 0.5 * self.length + self.d
+                and ti.abs(x_new[1] - 0.5 * self.width) < 0.5 * self.width + self.d):
+            code = _E_OUTSIDE
+            if not (ti.abs(v_end[0]) < 1e30 and ti.abs(v_end[1]) < 1e30 and ti.abs(x_new[0]) < 1e30):
+                code = _E_NAN
+            self._flag(r, code, i, x_new[0])
+        if ti.static(self.absorbing):
+            if x_new[0] > self.length - self.d:
+                # an absorbed sphere leaves the system with its kinetic energy
+                absorbed = e_after + 0.5 * self.inertia * w_end[2] * w_end[2]
+                v_end = ti.Vector([0.0, 0.0])
+                w_end = ti.Vector([0.0, 0.0, 0.0])
+                self.active[r, i] = 0
+                self.need_rebuild[r] = 1
+        self.x[r, i] = x_new
+        self.v[r, i] = v_end
+        self.w[r, i] = w_end
+        disp = self._min_image(x_new - self.x_ref[r, i])
+        if disp.dot(disp) > self.half_skin2:
+            self.need_rebuild[r] = 1
+        self._track(r, i, sp, x_new[0])
+        return absorbed
 
     @ti.func
     def _replica_factors(self, r, t):
@@ -643,7 +715,7 @@ class Simulation:
 
     @ti.func
     def _update(self, r, i, shared):
-        """Steps 1 (per-sphere forces) to 4 of MODEL.md section 7 for sphere i.
+        """Steps 1 (per-sphere forces) to 4 of MODEL.md section 7 for sphere i, as named stages.
 
         ``shared`` is :meth:`_replica_factors` of this step. Consumes the pair force in f[r, i],
         tz[r, i] and clears it. Returns the energy-book
@@ -658,78 +730,30 @@ class Simulation:
             w = self.w[r, i]
             sp = self.species[r, i]
             mu = self.rp_mu[r, sp]
-            force = self.f[r, i]
-            torque = self.tz[r, i]
-            # walls (MODEL.md 5): x = 0 and x = L always; y = 0 and y = W unless periodic
-            nu_w = self.rp_nu[r][1]
-            if ti.static(self.nu_wall_species):
-                nu_w = mu[1]
-            p_wall = 0.0
-            for axis, sign, origin in ti.static(self._walls):
-                dist = sign * (x[axis] - origin)
-                if dist < self.radius:
-                    normal = ti.Vector([sign if axis == 0 else 0.0, sign if axis == 1 else 0.0])
-                    res = self._wall(r, i, dist, normal, nu_w)
-                    force += ti.Vector([res[0], res[1]])
-                    torque += res[2]
-                    p_wall += res[3] + res[4]
-                    if res[5] > self.max_overlap:
-                        self._flag(r, _E_OVERLAP, i, res[5])
-            # slope and normal load (MODEL.md 6), pseudo-force of the plate (MODEL.md 1)
-            sc = plane_factors(x[0], self.crest_x, ti.Vector([shared[1], shared[2]]),
-                               ti.Vector([shared[3], shared[4]]))
-            if ti.static(self.foot_x > 0):
-                sc = foot_factors(x[0], self.foot_x, sc)
-            load = m * GRAVITY * sc[1]
-            f_gravity = -m * GRAVITY * sc[0]
-            drive = self.rp_drive[r]
-            f_drive = m * drive[0] * drive[1] * drive[1] * shared[0]
-            # rolling friction on rolling spheres (MODEL.md 3.3; open choice 5: also while sliding)
-            f_roll = ti.Vector([0.0, 0.0])
-            if self.rolling[r, i] == 1 or ti.static(self.roll_always):
-                f_roll = rolling_friction(v, mu[2], load, self.roll_factor, m, dt)
-            # kick (step 2)
+            # 1. forces at t_n: pairs (already in f, tz), walls, slope and load, drive, rolling friction
+            walls = self._wall_forces(r, i, x, v, w[2], mu, self.f[r, i], self.tz[r, i])
+            plate = self._plate_forces(r, i, x, v, mu, shared)
+            force = ti.Vector([walls[0], walls[1]])
+            load, f_gravity, f_drive = plate[0], plate[1], plate[2]
+            f_roll = ti.Vector([plate[3], plate[4]])
+            # 2. kick
             v_star = v + (dt / m) * (force + f_roll + ti.Vector([f_gravity + f_drive, 0.0]))
-            w[2] += dt * torque / self.inertia
+            w[2] += dt * walls[2] / self.inertia
             v_mid = 0.5 * (v + v_star)
-            # substrate projection (step 3, MODEL.md 3.2)
+            # 3. substrate projection (MODEL.md 3.2)
             res = project(v_star, w, self.rolling[r, i], mu[0], mu[1], load, m, self.inertia,
                           self.radius, dt, self.sliding)
             v_new = ti.Vector([res[0], res[1]])
             w_new = ti.Vector([res[2], res[3], w[2]])
             e_before = 0.5 * m * v_star.dot(v_star) + 0.5 * self.inertia * (w[0] * w[0] + w[1] * w[1])
             e_after = 0.5 * m * v_new.dot(v_new) + 0.5 * self.inertia * (w_new[0] * w_new[0] + w_new[1] * w_new[1])
-            out = ti.Vector([f_drive * v_mid[0] * dt, f_gravity * v_mid[0] * dt, p_wall * dt,
+            out = ti.Vector([f_drive * v_mid[0] * dt, f_gravity * v_mid[0] * dt, walls[3] * dt,
                              e_before - e_after, -f_roll.dot(v_mid) * dt, 0.0])
-            # drift (step 4)
-            x_new = x + dt * v_new
-            if ti.static(self.periodic):
-                x_new[1] -= self.width * ti.floor(x_new[1] / self.width)
             self.rolling[r, i] = ti.cast(res[4], ti.i32)
             self.f[r, i] = ti.Vector([0.0, 0.0])
             self.tz[r, i] = 0.0
-            # guards: NaN anywhere shows as a failed comparison
-            if not (ti.abs(x_new[0] - 0.5 * self.length) < 0.5 * self.length + self.d
-                    and ti.abs(x_new[1] - 0.5 * self.width) < 0.5 * self.width + self.d):
-                code = _E_OUTSIDE
-                if not (ti.abs(v_new[0]) < 1e30 and ti.abs(v_new[1]) < 1e30 and ti.abs(x_new[0]) < 1e30):
-                    code = _E_NAN
-                self._flag(r, code, i, x_new[0])
-            if ti.static(self.absorbing):
-                if x_new[0] > self.length - self.d:
-                    # an absorbed sphere leaves the system with its kinetic energy
-                    out[5] = e_after + 0.5 * self.inertia * w_new[2] * w_new[2]
-                    v_new = ti.Vector([0.0, 0.0])
-                    w_new = ti.Vector([0.0, 0.0, 0.0])
-                    self.active[r, i] = 0
-                    self.need_rebuild[r] = 1
-            self.x[r, i] = x_new
-            self.v[r, i] = v_new
-            self.w[r, i] = w_new
-            disp = self._min_image(x_new - self.x_ref[r, i])
-            if disp.dot(disp) > self.half_skin2:
-                self.need_rebuild[r] = 1
-            self._track(r, i, sp, x_new[0])
+            # 4. drift, guards, absorption, list check
+            out[5] = self._drift_and_guards(r, i, sp, x, v_new, w_new, e_after)
         return out
 
     @ti.func

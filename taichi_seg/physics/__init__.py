@@ -3,6 +3,7 @@
 - :mod:`.contact`: linear spring-dashpot normal force and capped viscous tangential force between
   two spheres, or a sphere and a wall (MODEL.md sections 4 and 5).
 - :mod:`.substrate`: the velocity-level roll/slide projection and rolling friction (section 3).
+- :mod:`.walls`: the box's walls (distance, sphere-wall force; section 5).
 - :mod:`.hill`: the bent-plate profile of C2 and its slope force (section 6).
 - :mod:`.overlaps`: pair overlaps on the host (numpy), periodic-aware, for the energy books and
   the start protocol's check.
