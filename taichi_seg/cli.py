@@ -23,11 +23,11 @@ from .errors import TaichiSegError, Terminated
 COMMAND_MODULES = (
     "taichi_seg.commands",          # run, resume, list, info
     "taichi_seg.demo",              # demo
-    "taichi_seg.analysis.commands",  # analyze, reproduce
+    "taichi_seg.analysis.commands",  # analyze
     "taichi_seg.render.commands",    # render
     "viewer.commands",               # view (the viewer sits above the package; imported by name, here only)
     "taichi_seg.interop.commands",   # export
-    "taichi_seg.sweep.commands",     # sweep, calibrate, threshold
+    "taichi_seg.sweep.commands",     # sweep, calibrate, threshold, reproduce
 )
 
 

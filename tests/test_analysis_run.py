@@ -16,9 +16,11 @@ import pytest
 
 from taichi_seg.analysis import plots
 from taichi_seg.analysis.commands import add_subcommands
+from taichi_seg.sweep import commands as sweep_commands
 from taichi_seg.analysis.escape import PAPER
+from taichi_seg.sweep.reproduce import PLANS, reproduce
 from taichi_seg.analysis.neighbours import NeighbourStats
-from taichi_seg.analysis.report import PLANS, reproduce, write_report
+from taichi_seg.analysis.report import write_report
 from taichi_seg.analysis.run import analyze_run, panel_times, read_run
 from taichi_seg.analysis.synthetic import (random_species, synthetic_c1_run, synthetic_c2_run,
                                            triangular_lattice)
@@ -175,8 +177,8 @@ def test_reproduce_with_fake_runner_agrees(tmp_path):
 def test_shipped_second_column_runs_c2_rows_on_c2_dilute(tmp_path):
     """The shipped second column (scenarios/second_column.json) swaps the C2 rows, variants
     included, onto the c2-dilute scenario and names itself in the report (no 'calibrated')."""
-    from taichi_seg.analysis.commands import SHIPPED_CALIBRATION
-    from taichi_seg.analysis.report import load_calibration
+    from taichi_seg.sweep.commands import SHIPPED_CALIBRATION
+    from taichi_seg.sweep.reproduce import load_calibration
 
     cal = load_calibration(SHIPPED_CALIBRATION)
     assert cal["scenarios"] == {"c2": "c2-dilute"}
@@ -193,7 +195,7 @@ def test_shipped_second_column_runs_c2_rows_on_c2_dilute(tmp_path):
 
 
 def test_second_column_file_with_bad_scenarios_is_a_clear_error(tmp_path):
-    from taichi_seg.analysis.report import load_calibration
+    from taichi_seg.sweep.reproduce import load_calibration
 
     bad = tmp_path / "bad.json"
     bad.write_text('{"overrides": {}, "scenarios": {"c2": 3}}')
@@ -254,7 +256,9 @@ def test_reproduce_without_runner_fails_clearly(monkeypatch, tmp_path):
 
 def _parser():
     parser = argparse.ArgumentParser()
-    add_subcommands(parser.add_subparsers())
+    sub = parser.add_subparsers()
+    add_subcommands(sub)
+    sweep_commands.add_subcommands(sub)
     return parser
 
 
@@ -268,7 +272,7 @@ def test_analyze_command(tmp_path, capsys):
 
 
 def test_reproduce_command_with_fake_runner(monkeypatch, tmp_path, capsys):
-    import taichi_seg.analysis.report as report
+    import taichi_seg.sweep.reproduce as report
 
     calls = []
     monkeypatch.setattr(report, "load_runner", lambda: fake_runner(True, calls))
@@ -281,7 +285,7 @@ def test_reproduce_command_with_fake_runner(monkeypatch, tmp_path, capsys):
 
 
 def test_load_calibration(tmp_path):
-    from taichi_seg.analysis.report import load_calibration
+    from taichi_seg.sweep.reproduce import load_calibration
 
     plain = tmp_path / "best.json"
     plain.write_text(json.dumps({"drive.amplitude": 0.0185}))
@@ -299,7 +303,7 @@ def test_load_calibration(tmp_path):
 def test_reproduce_tiny_with_the_real_runner(tmp_path):
     """Opt-in (pytest -m slow): the real scenario runner at the tiny size, end to end."""
     pytest.importorskip("taichi")
-    from taichi_seg.analysis.report import load_runner
+    from taichi_seg.sweep.reproduce import load_runner
 
     try:
         runner = load_runner()

@@ -115,7 +115,7 @@ def test_run_command_passes_the_profile(monkeypatch, tmp_path):
 
 
 def test_reproduce_passes_the_profile_to_every_run(tmp_path):
-    from taichi_seg.analysis.report import PLANS, Speed, reproduce
+    from taichi_seg.sweep.reproduce import PLANS, Speed, reproduce
     from test_analysis_run import fake_runner
 
     calls = []

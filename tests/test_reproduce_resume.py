@@ -10,8 +10,8 @@ import signal
 
 import pytest
 
-from taichi_seg.analysis.report import (PLANS, Speed, _minutes, job_state, measure_speed, planned_work,
-                                        reproduce, schedule_seconds)
+from taichi_seg.sweep.reproduce import (PLANS, Speed, _minutes, job_state, measure_speed, planned_work,
+                                      reproduce, schedule_seconds)
 from taichi_seg.errors import TaichiSegError
 from test_analysis_run import fake_runner
 

@@ -8,7 +8,10 @@ numpy/scipy/matplotlib only; nothing here imports Taichi, so it runs on any mach
   :func:`fit_exponential`, :func:`fit_escape_shared`, ensembles (:func:`fit_ensemble`).
 - :mod:`.plots`: figure helpers (``ax=None`` -> Axes, no pyplot state).
 - :mod:`.run`: :func:`analyze_run` for one run folder (figures + analysis.json).
-- :mod:`.report`: ``report.md`` setting our numbers beside the paper's.
+- :mod:`.report`: ``report.md`` setting our numbers beside the paper's (the runs themselves are
+  :mod:`taichi_seg.sweep.reproduce`'s; this package only reads folders).
+- :mod:`.structure`: psi6, defects and displacement of a flat pack; :mod:`.gallery`: the paper's
+  figures as a folder a reader can check.
 - :mod:`.synthetic`: packings and run folders with known answers.
 """
 
@@ -24,7 +27,7 @@ def __getattr__(name):
         from . import run
 
         return getattr(run, name)
-    if name in ("write_report", "reproduce"):
+    if name == "write_report":
         from . import report
 
         return getattr(report, name)
@@ -34,6 +37,6 @@ def __getattr__(name):
 __all__ = [
     "PAPER", "EnsembleFit", "EscapeFit", "ExponentialFit", "NeighbourStats", "SharedEscapeFit",
     "ShuffleResult", "analyze_run", "binomial_reference", "ensemble_mean", "escape_curve",
-    "fit_curvature", "fit_ensemble", "fit_escape", "fit_escape_shared", "fit_exponential", "read_run", "reproduce",
+    "fit_curvature", "fit_ensemble", "fit_escape", "fit_escape_shared", "fit_exponential", "read_run",
     "write_report",
 ]

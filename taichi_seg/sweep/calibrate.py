@@ -221,7 +221,7 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
             for every point (a key fixed here is taken out of the box and the choices).
         n_smooth, n_rough, equilibration: replace the scenario's (small values for smoke tests).
         result_path: also write the small result JSON here (``{"name", "how", "overrides", ...}``,
-            what ``taichi_seg.analysis.report.load_calibration`` reads).
+            what ``taichi_seg.sweep.reproduce.load_calibration`` reads).
         target: "fractions" (the paper's curves) or "anatomy" (light rate and kappa, MODEL.md 13).
     """
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))

@@ -1,6 +1,7 @@
-"""Subcommands ``sweep``, ``calibrate`` and ``threshold`` of the ``taichi-seg`` command.
+"""Subcommands ``sweep``, ``calibrate``, ``threshold`` and ``reproduce`` of the ``taichi-seg`` command.
 
-Argument parsing only; the work is in :mod:`.core`, :mod:`.calibrate` and :mod:`.threshold`.
+Argument parsing only; the work is in :mod:`.core`, :mod:`.calibrate`, :mod:`.threshold` and
+:mod:`.reproduce`.
 ``sweep`` and ``calibrate`` print their folder on stdout when done; progress goes to stderr.
 """
 
@@ -8,10 +9,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
-from ..errors import ConfigError
+from ..errors import ConfigError, TaichiSegError
 from ..params import PROFILE_HELP, PROFILES, parse_override, profile_overrides
 
 
@@ -123,6 +125,39 @@ def cmd_threshold(args) -> int:
     return 0
 
 
+#: The second column shipped with the package: the c2-dilute regime (docs/results/c2-mechanism/).
+#: The calibration search's best point (``sweep/calibration_result.json``) does not match the
+#: paper and stays available with ``--calibrated``.
+SHIPPED_CALIBRATION = Path(__file__).resolve().parent.parent / "scenarios" / "second_column.json"
+
+
+def cmd_reproduce(args) -> int:
+    from .reproduce import load_calibration, load_runner, reproduce
+
+    size = "full" if args.full else ("tiny" if args.tiny else "quick")
+    load_runner()  # fails with one line before anything is created
+    calibrated = args.calibrated
+    if calibrated is None and not args.no_calibrated and SHIPPED_CALIBRATION.is_file():
+        calibrated = SHIPPED_CALIBRATION
+    calibration = load_calibration(calibrated) if calibrated else None
+    if args.workers < 1:
+        raise TaichiSegError(f"--workers must be >= 1 (got {args.workers})")
+    out = Path(args.out) if args.out else Path("recordings") / ("reproduce-" + _stamp())
+    log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    log(f"reproduce: runs and report in {out} (rerun with --out {out} to reuse and resume them)")
+    report = reproduce(out, size=size, arch=args.arch, calibration=calibration, workers=args.workers,
+                       progress=not args.quiet and args.workers == 1, profile=args.profile,
+                       log=log)
+    print(report)
+    if args.gallery:
+        from ..analysis.gallery import write_gallery
+
+        readme = write_gallery(out, args.gallery, command="taichi-seg " + " ".join(
+            shlex.quote(a) for a in sys.argv[1:]))
+        log(f"reproduce: gallery in {readme}")
+    return 0
+
+
 def add_subcommands(subparsers) -> None:
     p = subparsers.add_parser("sweep", help="batched parameter sweep: segregation map, escape fits, report",
                               formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -172,6 +207,39 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--arch", default="cpu", help="cpu or cuda")
     p.add_argument("--json", help="write the result as JSON here")
     p.set_defaults(func=cmd_threshold)
+
+    p = subparsers.add_parser("reproduce", help="rerun the paper's study and write report.md",
+                              description="Run c1, c2, c2-light and the two ablations, analyse them and write "
+                                          "report.md comparing our numbers with the paper's. It first prints "
+                                          "an estimate of the wall time measured on this machine, then one line "
+                                          "per finished run with an ETA (on stderr, also with --quiet). Rerun "
+                                          "with the same --out to reuse finished runs and resume interrupted "
+                                          "ones; an interrupted reproduce (Ctrl-C, SIGTERM) still writes a "
+                                          "partial report.md naming the missing rows.")
+    size = p.add_mutually_exclusive_group()
+    size.add_argument("--quick", action="store_true",
+                      help="reduced times and counts (default); tens of minutes on 2 CPU cores, the estimate for "
+                           "this machine is printed before it starts")
+    size.add_argument("--full", action="store_true", help="the paper's protocol (hours on a CPU)")
+    size.add_argument("--tiny", action="store_true", help="smoke test in seconds; the numbers mean nothing")
+    p.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "auto"), help="Taichi backend (default cpu)")
+    p.add_argument("--profile", choices=tuple(PROFILES), help=PROFILE_HELP + " (none: the configs')")
+    p.add_argument("--out", help="folder for the runs and report.md (default recordings/reproduce-<UTC time>)")
+    p.add_argument("--calibrated", metavar="FILE",
+                   help='JSON {"name", "how", "overrides": {dotted key: value}, "scenarios": {"c2": NAME}}: '
+                        "run this parameter set (and scenarios) as the second column (default: the shipped "
+                        "c2-dilute column, taichi_seg/scenarios/second_column.json; the calibration search's "
+                        "best point is taichi_seg/sweep/calibration_result.json)")
+    p.add_argument("--no-calibrated", action="store_true",
+                   help="skip the second column (only the paper's parameters)")
+    p.add_argument("--gallery", metavar="DIR",
+                   help="also write the gallery (README.md walking through the paper's figures, with the "
+                        "small files a reader needs) into DIR, e.g. docs/results/paper")
+    p.add_argument("--workers", type=int, default=2,
+                   help="runs at once, each in its own process (default 2: one per core here)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bars (the estimate and one line per finished run still go to stderr)")
+    p.set_defaults(func=cmd_reproduce)
 
 
 __all__ = ["add_subcommands"]

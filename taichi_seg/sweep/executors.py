@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing
+import time
 import uuid
 from typing import Callable, Iterator, Sequence
 
@@ -41,18 +42,33 @@ class LocalExecutor:
                 yield i, fn(t)
             return
         ctx = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), mp_context=ctx) as pool:
+        pool = cf.ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), mp_context=ctx)
+        try:
             futures = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
-            try:
-                for fut in cf.as_completed(futures):
-                    yield futures[fut], fut.result()
-            except BaseException:
-                for fut in futures:
-                    fut.cancel()
-                raise
+            for fut in cf.as_completed(futures):
+                yield futures[fut], fut.result()
+        except BaseException:
+            _stop_workers(pool)
+            raise
+        pool.shutdown(wait=True)
 
     def describe(self) -> dict:
         return {"executor": self.name, "workers": self.workers}
+
+
+def _stop_workers(pool, grace: float = 10.0) -> None:
+    """Stop a process pool after an interrupt: the workers got Ctrl-C too (same process group) but
+    not a SIGTERM sent to this process alone; give them ``grace`` seconds to mark their work
+    interrupted, then terminate them."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    deadline = time.perf_counter() + grace
+    for p in procs:
+        p.join(timeout=max(0.0, deadline - time.perf_counter()))
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+            p.join(timeout=grace)
 
 
 def dask_available() -> bool:
