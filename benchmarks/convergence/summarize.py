@@ -57,9 +57,10 @@ def _agree(a, ref) -> bool | None:
 
 
 def _timeseries(folder: Path):
-    from taichi_seg.analysis.run import read_timeseries
+    from taichi_seg.analysis.run import read_run
 
-    return read_timeseries(folder / "timeseries.csv")
+    run = read_run(folder)
+    return run.time, run.series
 
 
 def _wall_s(out: Path, system: str) -> dict:
@@ -83,7 +84,7 @@ def _energy_residual(cols: dict) -> list[float]:
 
 
 def c2_point(folder: Path) -> dict:
-    from taichi_seg.analysis.run import group_anatomies, load_run
+    from taichi_seg.analysis.run import group_anatomies, read_run
 
     t, cols = _timeseries(folder)
     out = {"folder": folder.name}
@@ -98,7 +99,7 @@ def c2_point(folder: Path) -> dict:
     # per-seed fits give the seed spread of b
     rf = a["escape"]["groups"][0]["species"]["light"]["replica_fits"]
     out["fit_b_seeds"] = _mean_se([f["b"] for f in rf])
-    an = group_anatomies(load_run(folder))
+    an = group_anatomies(read_run(folder))
     if an:
         out["kappa"] = (an[0].kappa, an[0].kappa_low, an[0].kappa_high)
         out["P_light"], out["P_dark"] = an[0].light.probability, an[0].dark.probability
@@ -111,10 +112,10 @@ def c2_point(folder: Path) -> dict:
 def c1_point(folder: Path) -> dict:
     from taichi_seg.params import params_from_dict
     from taichi_seg.analysis.neighbours import NeighbourStats
-    from taichi_seg.analysis.run import load_run
+    from taichi_seg.analysis.run import read_run
     from taichi_seg.scenarios.builders import max_overlap
 
-    run = load_run(folder)
+    run = read_run(folder)
     snaps = run.snapshots()
     man = json.loads((folder / "manifest.json").read_text())
     p = params_from_dict(run.params, str(folder / "manifest.json"))
