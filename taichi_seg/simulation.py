@@ -930,6 +930,12 @@ class Simulation:
         else:  # dt resolves a contact well: the cause is elsewhere
             hint = (f"; numerics.dt = {self.dt:.3g} s already resolves a contact ({per_contact:.3g} steps), so "
                     f"look at the state given (overlapping or too fast spheres) or the parameters")
+            k_mgd = self.params.stiffness * self.d / (self.mass * GRAVITY)
+            if code == _E_OVERLAP and k_mgd < 0.99e4:
+                # overlap ~ load / k: a pack pressed by the plate overlaps more the softer the contact
+                hint = (f"; the contacts are soft (contact.stiffness = {self.params.stiffness:.4g} N/m = "
+                        f"{k_mgd:.3g} m g/d; the reference profile has 1e4 m g/d) and overlaps grow as load / k: "
+                        f"use a stiffer contact.stiffness or numerics.profile = \"reference\"")
         if code == _E_OVERLAP:
             msg = (f"overlap {value / self.d:.3g} d exceeds numerics.max_overlap = "
                    f"{self.max_overlap / self.d:.3g} d at {where}{hint}")

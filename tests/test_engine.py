@@ -168,6 +168,16 @@ def test_overlap_guard_names_replica_sphere_and_time():
     assert info.value.replica == 1 and info.value.sphere in (0, 1)
 
 
+def test_overlap_guard_with_soft_contacts_names_the_stiffness():
+    """A well-resolved collision that still overlaps too far because k is soft (the fast profile's
+    C1 failure) says so, instead of blaming dt or the state."""
+    p = frictionless({"contact.stiffness": 66.13})   # 1e2 m g/d, dt = t_c/50 from it
+    sim = ts.Simulation(p, np.array([[0, 0]]))
+    sim.set_state(position=[[(0.1, 0.05), (0.1 + 1.01 * D, 0.05)]], velocity=[[(0.5, 0), (-0.5, 0)]])
+    with pytest.raises(ts.SimulationError, match=r"contacts are soft \(contact.stiffness = 66.13 N/m = 100 m g/d"):
+        sim.run(0.01)
+
+
 @pytest.mark.parametrize("key, value, seed", [("numerics.neighbour_capacity", 4, 8), ("numerics.cell_capacity", 2, 9)])
 def test_buffer_overflow_is_an_error_not_a_truncation(key, value, seed):
     p = ts.load_params("c1", {key: value})
