@@ -140,23 +140,18 @@ def _judge(success: bool, n0: float, escaped: float, chi2: float, rms: float, at
 
 
 @dataclass(frozen=True, kw_only=True)
-class FitQuality:
-    """What every single-curve fit reports besides its own constants (keyword-only fields).
+class FitVerdict:
+    """What every fit reports besides its constants and N0 (keyword-only fields).
 
-    Attributes: n0, n0_err, n0_fitted, residual (also :attr:`rms`), n_points, success, message,
-    escaped, chi2_counting, chi2_red, at_bound, describes, verdict: as in :class:`EscapeFit`.
+    Attributes: residual (also :attr:`rms`), n_points, success, message, chi2_counting, at_bound,
+    describes, verdict: as in :class:`EscapeFit`.
     """
 
-    n0: float
-    n0_err: float
-    n0_fitted: bool
     residual: float
     n_points: int
     success: bool = True
     message: str = ""
-    escaped: float = float("nan")
     chi2_counting: float = float("nan")
-    chi2_red: float = float("nan")
     at_bound: str = ""
     describes: bool = False
     verdict: str = ""
@@ -165,6 +160,20 @@ class FitQuality:
     def rms(self) -> float:
         """[spheres] root-mean-square residual."""
         return self.residual
+
+
+@dataclass(frozen=True, kw_only=True)
+class FitQuality(FitVerdict):
+    """:class:`FitVerdict` of a single-curve fit, with its N0 (keyword-only fields).
+
+    Attributes: n0, n0_err, n0_fitted, escaped, chi2_red: as in :class:`EscapeFit`.
+    """
+
+    n0: float
+    n0_err: float
+    n0_fitted: bool
+    escaped: float = float("nan")
+    chi2_red: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -480,7 +489,7 @@ def fit_escape(t, n, n0: float | None = None, *, sigma=None, replicas=1,
 
 
 @dataclass(frozen=True)
-class SharedEscapeFit:
+class SharedEscapeFit(FitVerdict):
     """One (b, c) fitted to several curves with their own N0 (the EPL's Fig. 4).
 
     Attributes: b, c, b_err, c_err [s^-1]; n0s (per curve); residual [spheres] rms over all
@@ -494,20 +503,8 @@ class SharedEscapeFit:
     b_err: float
     c_err: float
     n0s: tuple
-    residual: float
-    n_points: int
     decays: bool
-    success: bool = True
-    message: str = ""
     escaped: tuple = ()
-    chi2_counting: float = float("nan")
-    at_bound: str = ""
-    describes: bool = False
-    verdict: str = ""
-
-    @property
-    def rms(self) -> float:
-        return self.residual
 
     def predict(self, t, n0: float) -> np.ndarray:
         return escape_curve(t, self.b, self.c, n0)
