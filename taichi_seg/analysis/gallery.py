@@ -40,16 +40,14 @@ def _section(text: str, title: str) -> str:
     return parts[1].split("\n## ", 1)[0].split("\n", 1)[-1].strip()
 
 
-def _copy_run(src: Path, dst: Path) -> list[str]:
+def _copy_run(src: Path, dst: Path) -> dict:
+    """Copy the small files of run ``src`` into ``dst``; returns its analysis.json ({} if none)."""
     dst.mkdir(parents=True, exist_ok=True)
-    kept = []
     for name in KEEP:
         if (src / name).is_file():
             shutil.copy2(src / name, dst / name)
-            kept.append(name)
     for fig in sorted(src.glob("fig_*.png")):
         shutil.copy2(fig, dst / fig.name)
-        kept.append(fig.name)
     an = _load(src / ANALYSIS) or {}
     panels = [p["snapshot"] for p in (an.get("mixing") or {}).get("panels", [])]
     snap_path = src / SNAPSHOTS
@@ -58,8 +56,7 @@ def _copy_run(src: Path, dst: Path) -> list[str]:
             keep = {k: z[k][panels] for k in ("time", "step", "species", "active") if k in z}
             keep["position"] = z["position"][panels].astype(np.float32)
         np.savez_compressed(dst / "snapshots_panels.npz", **keep)
-        kept.append("snapshots_panels.npz")
-    return kept
+    return an
 
 
 def _fmt(x, fmt=".3g") -> str:
@@ -150,13 +147,11 @@ def write_gallery(repro_dir, gallery_dir, command: str = "taichi-seg reproduce -
     for label in ("paper", "calibrated"):
         for src in sorted((repro / label).glob("*")) if (repro / label).is_dir() else []:
             if (src / MANIFEST).is_file():
-                _copy_run(src, out / label / src.name)
-                runs[(label, src.name)] = _load(src / ANALYSIS) or {}
+                runs[(label, src.name)] = _copy_run(src, out / label / src.name)
                 manifests.append((label, src.name, _load(src / MANIFEST) or {}))
     revs = sorted({m.get("git_revision") or "unknown" for *_, m in manifests})
     wall = sum(float(m.get("wall_seconds") or 0.0) for *_, m in manifests)
-    numerics = sorted({json.dumps({k: (m.get("params") or {}).get("numerics", {}).get(k) for k in ("profile",)})
-                       for *_, m in manifests})
+    numerics = sorted({str((m.get("params") or {}).get("numerics", {}).get("profile")) for *_, m in manifests})
     per_run = ", ".join(f"{lab}/{key} {float(m.get('wall_seconds') or 0) / 60:.0f} min" for lab, key, m in manifests)
     lines = ["# The paper's experiments at full length: our figures beside the EPL's numbers", "",
              "Kondic, Hartley, Tennakoon, Painter, Behringer, \"Segregation by friction\", EPL (2003). "
@@ -165,7 +160,7 @@ def write_gallery(repro_dir, gallery_dir, command: str = "taichi-seg reproduce -
              f"- Command: `{command}`",
              f"- Git revision(s) of the runs: {', '.join(f'`{r[:12]}`' for r in revs)}",
              f"- Wall time of the runs: {wall / 3600:.2f} h in all ({per_run})",
-             f"- Numerics: {', '.join(numerics)} (each manifest holds the resolved k and dt)", ""]
+             f"- Numerics profile(s): {', '.join(numerics)} (each manifest holds the resolved k and dt)", ""]
     verdicts = _section(text, "Results")
     if verdicts:
         lines += ["## Verdicts (from report.md)", "", verdicts, ""]

@@ -284,9 +284,10 @@ def panel_times(available, targets=C1_PANEL_TIMES) -> tuple[list[int], bool]:
     return sorted(dict.fromkeys(idx)), bool(scaled)
 
 
-def analyze_mixing(run: RunData, k: int = 6, n_perm: int = SHUFFLE_PERMUTATIONS, seed: int = 0):
-    """Neighbour statistics of a flat-plate run's snapshots. Returns (json dict, panel list)."""
-    snaps = run.snapshots()
+def analyze_mixing(run: RunData, k: int = 6, n_perm: int = SHUFFLE_PERMUTATIONS, seed: int = 0, snaps=None):
+    """Neighbour statistics of a flat-plate run's snapshots (``snaps``: the run's snapshot arrays
+    when the caller has them already). Returns (json dict, panel list)."""
+    snaps = run.snapshots() if snaps is None else snaps
     if snaps is None:
         return {"error": f"no {SNAPSHOTS}"}, []
     times = np.asarray(snaps["time"], float)
@@ -379,9 +380,9 @@ def analyze_run(run_dir, k: int = 6, figures: bool = True, formats=("png", "pdf"
         if figures:
             result["figures"] += _escape_figures(run, fits, shared, formats, anatomies)
     else:
-        mixing, panels = analyze_mixing(run, k=k, n_perm=n_perm)
-        result["mixing"] = mixing
         snaps = run.snapshots()
+        mixing, panels = analyze_mixing(run, k=k, n_perm=n_perm, snaps=snaps)
+        result["mixing"] = mixing
         if snaps is not None and run.diameter:
             from .structure import structure_series
 

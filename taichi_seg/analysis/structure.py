@@ -50,11 +50,11 @@ class Structure:
 AUTO_CUTOFF = 1.35  #: "auto" cutoff in units of the median nearest-neighbour distance
 
 
-def neighbour_cutoff(position: np.ndarray, cutoff="auto", diameter: float = 1.0) -> float:
+def neighbour_cutoff(position: np.ndarray, cutoff="auto", diameter: float = 1.0, tree=None) -> float:
     """The neighbour distance [m]: ``cutoff`` x d, or "auto" (:data:`AUTO_CUTOFF` x the median
-    nearest-neighbour distance of ``position``)."""
+    nearest-neighbour distance of ``position``; ``tree``: its cKDTree, if built already)."""
     if cutoff == "auto":
-        dist, _ = cKDTree(position).query(position, k=2)
+        dist, _ = (cKDTree(position) if tree is None else tree).query(position, k=2)
         return AUTO_CUTOFF * float(np.median(dist[:, 1]))
     return float(cutoff) * diameter
 
@@ -73,7 +73,8 @@ def psi6(position: np.ndarray, diameter: float, cutoff="auto") -> tuple[np.ndarr
     pos = np.asarray(position, float)
     if pos.ndim != 2 or pos.shape[1] != 2:
         raise ValueError(f"expected positions (N, 2), got {pos.shape}")
-    pairs = cKDTree(pos).query_pairs(neighbour_cutoff(pos, cutoff, diameter), output_type="ndarray")
+    tree = cKDTree(pos)
+    pairs = tree.query_pairs(neighbour_cutoff(pos, cutoff, diameter, tree), output_type="ndarray")
     n = len(pos)
     coord = np.zeros(n, int)
     acc = np.zeros(n, complex)
