@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from taichi_seg.params import GRAVITY
+
 K_MGD = (1.0e3, 3.0e3, 1.0e4)  #: stiffness in m g / d
 DIVISORS = (50.0, 30.0, 20.0)  #: dt = t_c / divisor
 REFERENCE = (1.0e4, 50.0)
@@ -52,6 +54,11 @@ def numerics(k_mgd: float, divisor: float, config: str = "c2") -> tuple[float, f
     return k, p.collision_time / divisor
 
 
+#: T1 (MODEL.md §11): a sphere sliding at T1_V0 [m/s] with mu_k = T1_MU_K starts rolling after T1_STAR [s]
+T1_MU_K, T1_V0 = 0.10, 0.10
+T1_STAR = 2 * T1_V0 / (7 * T1_MU_K * GRAVITY)  # 2 v0 / (7 mu_k g)
+
+
 def tag(k_mgd: float, divisor: float) -> str:
     return f"k{k_mgd:.0e}-dt{int(divisor)}".replace("+0", "")
 
@@ -62,7 +69,7 @@ def tag(k_mgd: float, divisor: float) -> str:
 def _analytic_point(k_mgd: float, divisor: float) -> dict:
     sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
     import taichi_seg as ts
-    from engine_helpers import G, flat, frictionless, impact_parameter_sweep, pair, rolling_spin, single
+    from engine_helpers import flat, frictionless, impact_parameter_sweep, pair, rolling_spin, single
 
     k, _ = numerics(k_mgd, divisor, "c1")
 
@@ -127,20 +134,19 @@ def _analytic_point(k_mgd: float, divisor: float) -> dict:
     out["T10_total_loss"] = (sliding + inelastic) / e0.sum()  # analytic 0.29
 
     # T1: slide to roll at 5/7, t* = 2 v0 / (7 mu_k g)
-    mu_k, v0 = 0.10, 0.10
+    mu_k, v0 = T1_MU_K, T1_V0
     p = flat(with_numerics({"species.smooth.mu_k": mu_k, "species.smooth.mu_r": 0.0}))
     sim = single(p, (0.05, 0.05), v=(v0, 0.0))
     steps = 0
     while not sim.snapshot().rolling[0, 0] and steps < 10**6:
         sim.step(1)
         steps += 1
-    t_star = 2 * v0 / (7 * mu_k * G)
-    out["T1_tstar_rel_err"] = steps * p.dt / t_star - 1.0
+    out["T1_tstar_rel_err"] = steps * p.dt / T1_STAR - 1.0
     out["T1_vf_rel_err"] = sim.snapshot().velocity[0, 0, 0] / (5 / 7 * v0) - 1.0
 
     # T3: the 2/7 plate rule at Gamma = 0.13 (drift of v + 5/7 V_s over 1.5 s, relative to A omega)
-    p = ts.load_params("c1", {k_: v_ for k_, v_ in with_numerics(
-        {"drive.amplitude": 0.018, "species.smooth.mu_s": 0.33, "species.smooth.mu_r": 0.0}).items()})
+    p = ts.load_params("c1", with_numerics(
+        {"drive.amplitude": 0.018, "species.smooth.mu_s": 0.33, "species.smooth.mu_r": 0.0}))
     sim = single(p, (0.1, 0.05), rolling=True)
     a_om = p.drive.amplitude * p.drive.omega
     drift = []
@@ -198,10 +204,10 @@ def cmd_runs(args) -> None:
         st = _status(folder)
         if st == "completed":
             continue
-        k, dt = numerics(*kd, scenario)
         if folder.exists():
             cmd = [exe, "resume", str(folder), "--quiet"]
         else:
+            k, dt = numerics(*kd, scenario)
             cmd = [exe, "run", scenario, "--replicas", str(reps), "--seconds", str(seconds), "--seed", "0",
                    "--threads", "1", "--set", f"contact.stiffness={k!r}", "--set", f"numerics.dt={dt!r}",
                    "--out", str(folder), "--quiet", *extra]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from study import ORDER, REFERENCE, tag
+from study import ORDER, REFERENCE, T1_STAR, tag
 
 #: analytic metric -> (closed form / target, tolerance the test suite uses, how to read it)
 ANALYTIC = {
@@ -56,13 +56,6 @@ def _agree(a, ref) -> bool | None:
     return abs(m - m0) <= max(tol, 1e-12)
 
 
-def _timeseries(folder: Path):
-    from taichi_seg.analysis.run import read_run
-
-    run = read_run(folder)
-    return run.time, run.series
-
-
 def _wall_s(out: Path, system: str) -> dict:
     walls = {}
     log = out / f"runs-{system}.log"
@@ -86,7 +79,8 @@ def _energy_residual(cols: dict) -> list[float]:
 def c2_point(folder: Path) -> dict:
     from taichi_seg.analysis.run import group_anatomies, read_run
 
-    t, cols = _timeseries(folder)
+    run = read_run(folder)
+    t, cols = run.time, run.series
     out = {"folder": folder.name}
     frac = {name: cols[f"n_left_{s}"] / cols[f"n_left_{s}"][:, :1] for s, name in (("smooth", "light"), ("rough", "dark"))}
     for name, f in frac.items():
@@ -99,7 +93,7 @@ def c2_point(folder: Path) -> dict:
     # per-seed fits give the seed spread of b
     rf = a["escape"]["groups"][0]["species"]["light"]["replica_fits"]
     out["fit_b_seeds"] = _mean_se([f["b"] for f in rf])
-    an = group_anatomies(read_run(folder))
+    an = group_anatomies(run)
     if an:
         out["kappa"] = (an[0].kappa, an[0].kappa_low, an[0].kappa_high)
         out["P_light"], out["P_dark"] = an[0].light.probability, an[0].dark.probability
@@ -110,14 +104,14 @@ def c2_point(folder: Path) -> dict:
 
 
 def c1_point(folder: Path) -> dict:
-    from taichi_seg.params import params_from_dict
+    from taichi_seg.params import GRAVITY, params_from_dict
     from taichi_seg.analysis.neighbours import NeighbourStats
     from taichi_seg.analysis.run import read_run
     from taichi_seg.scenarios.builders import max_overlap
 
     run = read_run(folder)
     snaps = run.snapshots()
-    man = json.loads((folder / "manifest.json").read_text())
+    man = run.manifest
     p = params_from_dict(run.params, str(folder / "manifest.json"))
     m, inertia = p.spheres.mass, p.spheres.inertia
     times = np.asarray(snaps["time"], float)
@@ -132,7 +126,7 @@ def c1_point(folder: Path) -> dict:
             ke = 0.5 * m * (vel[i, r] ** 2).sum(-1) + 0.5 * inertia * (w[i, r] ** 2).sum(-1)
             for s, name in ((0, "ke_light"), (1, "ke_dark")):
                 sel = a & (spc[i, r] == s)
-                series[name][r, i] = ke[sel].mean() / (m * 9.81 * p.spheres.diameter)
+                series[name][r, i] = ke[sel].mean() / (m * GRAVITY * p.spheres.diameter)
             series["rolling"][r, i] = rolling[i, r][a].mean()
             st = NeighbourStats(6).compute(pos[i, r], np.where(a, spc[i, r], -1), box=run.box)
             series["mixing"][r, i] = st.mixing_index
@@ -146,8 +140,7 @@ def c1_point(folder: Path) -> dict:
         out[k] = _mean_se(per_seed)
         out[f"{k}_series"] = np.nanmean(v, axis=0).tolist()
     out["mixing_end"] = _mean_se(series["mixing"][:, -1])
-    _, cols = _timeseries(folder)
-    out["energy_residual"] = max(_energy_residual(cols))
+    out["energy_residual"] = max(_energy_residual(run.series))
     return out
 
 
@@ -176,7 +169,7 @@ def summarize(out: Path, results: Path) -> None:
                     continue
                 v = rows[kd][key]
                 if key == "T1_tstar_rel_err":
-                    ok = abs(v) <= 1.01 * rows[kd]["dt"] / (2 * 0.1 / (7 * 0.1 * 9.81))
+                    ok = abs(v) <= 1.01 * rows[kd]["dt"] / T1_STAR  # one step
                 else:
                     ok = abs(v - target) <= tol
                 cells.append(f"{v:.3g}{'' if ok else ' ✗'}")
