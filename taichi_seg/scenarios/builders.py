@@ -162,7 +162,9 @@ class InitialState:
 
 
 def initial_state(plan, params: Params) -> InitialState:
-    """Lattice positions and random velocities of every replica of ``plan`` (a RunPlan).
+    """Start positions (lattice sites, or a disordered pack for ``fill = "disordered"``; the
+    lattice at the largest spacing that fits is computed either way, as the density check) and
+    random velocities of every replica of ``plan`` (a RunPlan).
 
     Velocities have independent Gaussian components; with two or more spheres the mean is
     removed (no drift of the whole sample) and the rms speed is scaled to exactly
@@ -186,13 +188,13 @@ def initial_state(plan, params: Params) -> InitialState:
         if plan.fill == "disordered":
             xr, yr = start_rectangle(params, plan.start_x, plan.start_y)
             position[r, :n] = disordered_pack(n, xr, yr, d, rng)
-        elif plan.fill == "compact":
-            # the sites nearest x = 0, ties (the last, partly filled column) broken at random
-            order = np.lexsort((rng.random(len(sites)), np.round(sites[:, 0] / d, 6)))
-            chosen = np.sort(order[:n])
         else:
-            chosen = np.sort(rng.choice(len(sites), size=n, replace=False))
-        if plan.fill != "disordered":
+            if plan.fill == "compact":
+                # the sites nearest x = 0, ties (the last, partly filled column) broken at random
+                order = np.lexsort((rng.random(len(sites)), np.round(sites[:, 0] / d, 6)))
+                chosen = np.sort(order[:n])
+            else:
+                chosen = np.sort(rng.choice(len(sites), size=n, replace=False))
             position[r, :n] = sites[chosen]
         v = rng.normal(size=(n, 2))
         if n >= 2:
