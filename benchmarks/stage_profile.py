@@ -104,14 +104,7 @@ def variants():
 def build(cls, system: str, profile: str):
     from step_throughput import build as _build  # the benchmark's start (scenario lattice, driven)
 
-    import taichi_seg.simulation as simmod
-
-    orig = simmod.Simulation
-    simmod.Simulation = cls
-    try:
-        return _build(system, profile, "cpu", mode="serial")
-    finally:
-        simmod.Simulation = orig
+    return _build(system, profile, "cpu", mode="serial", sim_class=cls)
 
 
 def timed(fn) -> float:

@@ -52,11 +52,12 @@ C2_SECONDS = 600.0        # a C2 run: 10 min, 4 seeds
 DEFAULT_SYSTEMS = ("c1:1", "c1:4", "c2:4", "c2:32")
 
 
-def build(system: str, profile: str, arch: str, mode: str = "auto", warmup: float = 0.02):
+def build(system: str, profile: str, arch: str, mode: str = "auto", warmup: float = 0.02, sim_class=None):
     """A driven Simulation of ``system`` ("c1:R" or "c2:R") under ``profile``, compiled and warmed up.
 
     The start is the scenario's own (taichi_seg.scenarios: lattice, random velocities, species
-    assigned as after equilibration), without the equilibration itself.
+    assigned as after equilibration), without the equilibration itself. ``sim_class``: a
+    Simulation subclass to build instead (benchmarks/stage_profile.py).
     """
     from taichi_seg.scenarios import resolve
     from taichi_seg.scenarios.builders import assign_species, initial_state
@@ -68,7 +69,7 @@ def build(system: str, profile: str, arch: str, mode: str = "auto", warmup: floa
     start = initial_state(plan, params)
     R, N = start.species.shape
     species = assign_species(plan, start.position, start.species >= 0)
-    sim = Simulation(params, species, arch=arch, mode=mode, seed=0)
+    sim = (sim_class or Simulation)(params, species, arch=arch, mode=mode, seed=0)
     sim.set_state(position=start.position, velocity=start.velocity, angular_velocity=np.zeros((R, N, 3)),
                   rolling=np.zeros((R, N), dtype=bool))
     sim.run(warmup)  # compiles; the pack starts to move
