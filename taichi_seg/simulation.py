@@ -359,7 +359,8 @@ class Simulation:
         return self.N
 
     def reset_energy_books(self) -> None:
-        """Zero the work and dissipation books; the current energy becomes the reference."""
+        """Zero the work and dissipation books; the current energy becomes the reference. The
+        escape anatomy restarts too (:meth:`reset_anatomy`): both count from the same instant."""
         self._check_alive()
         self.books.fill(0.0)
         snap = self.snapshot()
