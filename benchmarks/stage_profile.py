@@ -9,7 +9,7 @@ interleaved rounds, medians reported in JSON:
    flags (``_flag``; LLVM then drops the comparisons that only feed them). Removing these changes
    no trajectory, so the difference is that stage's cost.
 2. **Stages run alone** on a frozen state: the pair loop (search of the Verlet list + contact law,
-   ``_scatter``/``_gather``) repeated n times, and the neighbour rebuild (``_build_serial``) with
+   ``_scatter``/``_gather``) repeated n times, and the neighbour rebuild (``Neighbours.build_serial``) with
    how often the full step rebuilds (counted by a subclass). The sphere update (walls, slope,
    drive, rolling friction, kick, projection, drift) is the rest: full - pairs - rebuilds x rate.
 
@@ -69,7 +69,7 @@ def variants():
             ti.loop_config(serialize=True)
             for r in range(self.R):
                 for s in range(n):
-                    if self.need_rebuild[r] == 1:
+                    if self.nl.need_rebuild[r] == 1:
                         self.n_builds[r] += 1
                     step = step0 + s
                     self._replica_step(r, ti.cast(step, ti.f64) * self.dt, step)
@@ -90,7 +90,7 @@ def variants():
             ti.loop_config(serialize=True)
             for r in range(self.R):
                 for s in range(n):
-                    self._build_serial(r)
+                    self.nl.build_serial(r)
 
         @ti.kernel
         def clear_forces(self):

@@ -1,9 +1,10 @@
 """The engine: R independent replicas of N spheres on the shaken plate, advanced by Taichi kernels.
 
-:class:`Simulation` owns the state (fields shaped ``(R, N)``), the per-replica parameters, the
-neighbour lists and the energy books, and writes the order of one time step out once
-(:meth:`Simulation._replica_step` and its parallel twin), following MODEL.md section 7 in the frame
-co-moving with the plate (section 1):
+:class:`Simulation` owns the state (fields shaped ``(R, N)``), the per-replica parameters and the
+energy books, holds the neighbour structure (:class:`taichi_seg.physics.neighbours.Neighbours`,
+``sim.nl``) and the guards (:class:`taichi_seg.physics.guards.Guards`, ``sim.guards``), and
+writes the order of one time step out once (:meth:`Simulation._replica_step` and its parallel
+twin), following MODEL.md section 7 in the frame co-moving with the plate (section 1):
 
 1. forces at t_n from x_n, v_n, w_n: pairs (Verlet list) -> F, tau_z; walls; slope ``-m g sin``;
    pseudo-force ``+m A w^2 sin(w t_n)``; rolling friction (rolling spheres only, section 3.3);
@@ -43,7 +44,10 @@ from .snapshot import DISSIPATION_CHANNELS, Snapshot
 
 ti = runtime._taichi()
 
+from .physics import guards as _guards  # noqa: E402
 from .physics.contact import contact_force  # noqa: E402
+from .physics.guards import Guards  # noqa: E402
+from .physics.neighbours import Neighbours  # noqa: E402
 from .physics.walls import wall_distance, wall_force  # noqa: E402
 from .physics.hill import foot_factors, plane_factors, slope_factors  # noqa: E402
 from .physics.substrate import project, rolling_friction  # noqa: E402
@@ -58,16 +62,10 @@ _N_BOOKS = 8
 # Fields of the escape anatomy (MODEL.md section 13), part of the state for bitwise resume.
 _ANATOMY_FIELDS = ("an_on", "an_max", "an_crossed", "an_hist", "an_time", "an_left", "an_left_prev")
 
-# Error codes set by the kernels (first error per replica wins).
-_E_NAN, _E_OVERLAP, _E_CELL, _E_NEIGHBOUR, _E_OUTSIDE = 1, 2, 3, 4, 5
-
 #: Fields of :meth:`Simulation.get_state`, and every key a state dict must hold.
 _STATE_FIELDS = ("x", "v", "w", "rolling", "species", "active", "books", "nbr", "nbr_count", "x_ref",
                  "need_rebuild", "rp_mu", "rp_drive", "rp_gamma", "rp_nu", "rp_slope")
 STATE_KEYS = _STATE_FIELDS + ("step_count", "initial_energy", "shape")
-#: numerics.dt coarser than collision_time / this is a plausible cause of a guard error
-#: (the default is collision_time / 50, MODEL.md section 7).
-_COARSE_DT = 20.0
 
 
 @ti.data_oriented
@@ -162,23 +160,13 @@ class Simulation:
         self.nu_mean = p.contact.sphere_friction == "mean"
         self.nu_wall_species = p.contact.wall_friction == "species"
         self.max_overlap = p.numerics.max_overlap * self.d
-        self.cutoff = (1.0 + p.numerics.skin) * self.d
-        self.half_skin2 = (0.5 * p.numerics.skin * self.d) ** 2
-        self.cell_cap = p.numerics.cell_capacity
         self.nbr_cap = p.numerics.neighbour_capacity
-        self.ncx = max(1, int(self.length / self.cutoff))
-        self.ncy = max(1, int(self.width / self.cutoff))
-        if self.periodic and self.ncy < 3:
-            raise ConfigError(f"{p.source}: box.width must be at least 3 list cut-offs "
-                              f"({3 * self.cutoff:.4g} m) with periodic transverse boundaries")
         # (axis, inward sign, position) of each wall: x = 0, x = L, and y = 0, y = W unless periodic
         self._walls = [(0, 1.0, 0.0), (0, -1.0, self.length)]
         if not self.periodic:
             self._walls += [(1, 1.0, 0.0), (1, -1.0, self.width)]
         self.serialize = self.mode == "serial"
         self.spread = 1024 if self.mode == "replicas" else 1
-        self.cell_w = self.length / self.ncx
-        self.cell_h = self.width / self.ncy
 
     def _allocate(self) -> None:
         R, N = self.R, self.N
@@ -197,13 +185,13 @@ class Simulation:
         self.rp_gamma = ti.Vector.field(2, float, shape=R)  # (gamma_N pair, gamma_N wall) [1/s]
         self.rp_nu = ti.Vector.field(2, float, shape=R)  # (nu sphere, nu wall) when constant
         self.rp_slope = ti.Vector.field(2, float, shape=R)  # (tan theta_L, s_R)
-        # neighbour search: cell list -> Verlet list
-        self.cell_count = ti.field(ti.i32, shape=(R, self.ncx, self.ncy))
-        self.cell_items = ti.field(ti.i32, shape=(R, self.ncx, self.ncy, self.cell_cap))
-        self.nbr = ti.field(ti.i32, shape=(R, N, self.nbr_cap))
-        self.nbr_count = ti.field(ti.i32, shape=(R, N))
-        self.x_ref = ti.Vector.field(2, float, shape=(R, N))
-        self.need_rebuild = ti.field(ti.i32, shape=R)
+        # guards (first error per replica) and the neighbour structure (cell list -> Verlet list)
+        p = self.params
+        self.guards = Guards(R)
+        self.nl = Neighbours(self.x, self.active, self.guards, length=self.length, width=self.width,
+                             periodic=self.periodic, diameter=self.d, skin=p.numerics.skin,
+                             cell_capacity=p.numerics.cell_capacity, neighbour_capacity=self.nbr_cap,
+                             half_list=self.half_list, source=p.source)
         # escape anatomy (MODEL.md section 13)
         self.an_on = ti.field(ti.i32, shape=(R, N))  # 1 while sphere i is on an excursion
         self.an_max = ti.field(float, shape=(R, N))  # largest x of the current excursion [m]
@@ -212,11 +200,9 @@ class Simulation:
         self.an_time = ti.field(ti.f64, shape=(R, 2))  # sphere-seconds in play per species [s]
         self.an_left = ti.field(ti.i32, shape=R)  # spheres in play now
         self.an_left_prev = ti.field(ti.i32, shape=R)  # ... at the start of the step (sets the edge)
-        # guards
-        self.err = ti.field(ti.i32, shape=R)
-        self.err_sphere = ti.field(ti.i32, shape=R)
-        self.err_step = ti.field(ti.i64, shape=R)
-        self.err_value = ti.field(ti.f64, shape=R)
+        # every field of the state dict, by its name there
+        self._state = {name: getattr(self, name) for name in _STATE_FIELDS + _ANATOMY_FIELDS
+                       if name not in self.nl.state_fields()} | self.nl.state_fields()
 
     def _write_replica_params(self, r: int, p: Params) -> None:
         for s, sp in enumerate(p.species):
@@ -279,7 +265,7 @@ class Simulation:
                                  "re-initialised for another arch or precision); create it again")
 
     def _invalidate_lists(self) -> None:
-        self.need_rebuild.fill(1)
+        self.nl.invalidate()
 
     def _check_shape(self, name: str, a, last: int) -> np.ndarray:
         a = np.asarray(a, dtype=np.float64)
@@ -323,8 +309,7 @@ class Simulation:
 
     def _clear_error(self) -> None:
         """Forget the guard's last error (a new state was given)."""
-        self.err.fill(0)
-        self.err_step.fill(0)
+        self.guards.clear()
 
     def _check_coincident(self, pos: np.ndarray) -> None:
         active = self.active.to_numpy().astype(bool)
@@ -410,7 +395,7 @@ class Simulation:
     def get_state(self) -> dict[str, np.ndarray]:
         """Everything needed to continue the run bit-identically (for checkpoints), as numpy."""
         self._check_alive()
-        out = {name: getattr(self, name).to_numpy() for name in _STATE_FIELDS + _ANATOMY_FIELDS}
+        out = {name: self._state[name].to_numpy() for name in _STATE_FIELDS + _ANATOMY_FIELDS}
         out["step_count"] = np.asarray(self.step_count, dtype=np.int64)
         out["initial_energy"] = np.asarray(self._initial_energy, dtype=np.float64)
         out["shape"] = np.asarray([self.R, self.N, self.nbr_cap], dtype=np.int64)
@@ -427,13 +412,13 @@ class Simulation:
             raise ConfigError(f"state is for (R, N, slots) = {shape}, this simulation has "
                               f"{(self.R, self.N, self.nbr_cap)}")
         for name in _STATE_FIELDS:
-            field = getattr(self, name)
+            field = self._state[name]
             field.from_numpy(np.asarray(state[name]).astype(field.to_numpy().dtype, copy=False))
         self.step_count = int(state["step_count"])
         self._positions_set = True
         if all(name in state for name in _ANATOMY_FIELDS):
             for name in _ANATOMY_FIELDS:
-                field = getattr(self, name)
+                field = self._state[name]
                 field.from_numpy(np.asarray(state[name]).astype(field.to_numpy().dtype, copy=False))
         else:  # a checkpoint from before the anatomy existed: count from here on
             self.reset_anatomy()
@@ -480,82 +465,14 @@ class Simulation:
             out[r] += 0.5 * self.k_wall * sum(np.sum(wl**2) for wl in walls)
         return out
 
-    # ---- neighbour search (cell list -> Verlet list) ----------------------------------------------
+    # ---- shared by the stages -------------------------------------------------------------------
     @ti.func
     def _min_image(self, dr):
-        if ti.static(self.periodic):
-            dr[1] -= self.width * ti.round(dr[1] / self.width)
-        return dr
-
-    @ti.func
-    def _cell_of(self, p):
-        cx = ti.min(ti.max(ti.cast(ti.floor(p[0] / self.cell_w), ti.i32), 0), self.ncx - 1)
-        y = p[1]
-        if ti.static(self.periodic):
-            y -= self.width * ti.floor(y / self.width)
-        cy = ti.min(ti.max(ti.cast(ti.floor(y / self.cell_h), ti.i32), 0), self.ncy - 1)
-        return cx, cy
+        return self.nl.min_image(dr)
 
     @ti.func
     def _flag(self, r, code, i, value):
-        if self.err[r] == 0:
-            self.err[r] = code
-            self.err_sphere[r] = i
-            self.err_value[r] = value
-
-    @ti.func
-    def _clear_cell(self, r, cx, cy):
-        self.cell_count[r, cx, cy] = 0
-
-    @ti.func
-    def _bin(self, r, i):
-        """Put sphere i into its cell; an overflowing cell is an error, never a silent drop."""
-        if self.active[r, i] == 1:
-            cx, cy = self._cell_of(self.x[r, i])
-            slot = ti.atomic_add(self.cell_count[r, cx, cy], 1)
-            if slot < self.cell_cap:
-                self.cell_items[r, cx, cy, slot] = i
-            else:
-                self._flag(r, _E_CELL, i, slot + 1)
-
-    @ti.func
-    def _list(self, r, i):
-        """Verlet list of sphere i: partners within (1 + skin) d (only j > i for a half list)."""
-        count = 0
-        if self.active[r, i] == 1:
-            xi = self.x[r, i]
-            cx, cy = self._cell_of(xi)
-            for ox, oy in ti.static(ti.ndrange((-1, 2), (-1, 2))):
-                qx = cx + ox
-                qy = cy + oy
-                if ti.static(self.periodic):
-                    qy = (qy + self.ncy) % self.ncy
-                if 0 <= qx < self.ncx and 0 <= qy < self.ncy:
-                    for q in range(ti.min(self.cell_count[r, qx, qy], self.cell_cap)):
-                        j = self.cell_items[r, qx, qy, q]
-                        take = j != i
-                        if ti.static(self.half_list):
-                            take = j > i
-                        if take:
-                            dr = self._min_image(xi - self.x[r, j])
-                            if dr.dot(dr) < self.cutoff * self.cutoff:
-                                if count < self.nbr_cap:
-                                    self.nbr[r, i, count] = j
-                                else:
-                                    self._flag(r, _E_NEIGHBOUR, i, count + 1)
-                                count += 1
-            self.x_ref[r, i] = xi
-        self.nbr_count[r, i] = ti.min(count, self.nbr_cap)
-
-    @ti.func
-    def _build_serial(self, r):
-        for cx, cy in ti.ndrange(self.ncx, self.ncy):
-            self._clear_cell(r, cx, cy)
-        for i in range(self.N):
-            self._bin(r, i)
-        for i in range(self.N):
-            self._list(r, i)
-        self.need_rebuild[r] = 0
+        self.guards.flag(r, code, i, value)
 
     # ---- one step --------------------------------------------------------------------------------
     @ti.func
@@ -585,13 +502,13 @@ class Simulation:
         torque = 0.0
         books = ti.Vector([0.0, 0.0])
         if self.active[r, i] == 1:
-            for q in range(self.nbr_count[r, i]):
-                res = self._pair(r, i, self.nbr[r, i, q])
+            for q in range(self.nl.nbr_count[r, i]):
+                res = self._pair(r, i, self.nl.nbr[r, i, q])
                 force += ti.Vector([res[0], res[1]])
                 torque += res[2]
                 books += 0.5 * ti.Vector([res[3], res[4]])
                 if res[5] > self.max_overlap:
-                    self._flag(r, _E_OVERLAP, i, res[5])
+                    self._flag(r, _guards.OVERLAP, i, res[5])
         self.f[r, i] = force
         self.tz[r, i] = torque
         return books
@@ -612,8 +529,8 @@ class Simulation:
             nu_i = self.rp_mu[r, self.species[r, i]][1]
             fi = self.f[r, i]
             tzi = self.tz[r, i]
-            for q in range(self.nbr_count[r, i]):
-                j = self.nbr[r, i, q]
+            for q in range(self.nl.nbr_count[r, i]):
+                j = self.nl.nbr[r, i, q]
                 res = self._pair_from(r, xi, vi, wzi, nu_i, j)
                 fij = ti.Vector([res[0], res[1]])
                 # plain read-modify-write: replica r belongs to one thread, so no atomics are needed
@@ -623,7 +540,7 @@ class Simulation:
                 self.tz[r, j] = self.tz[r, j] + res[2]
                 books += ti.Vector([res[3], res[4]])
                 if res[5] > self.max_overlap:
-                    self._flag(r, _E_OVERLAP, i, res[5])
+                    self._flag(r, _guards.OVERLAP, i, res[5])
             self.f[r, i] = fi
             self.tz[r, i] = tzi
         return books
@@ -648,7 +565,7 @@ class Simulation:
                 torque += res[2]
                 p_wall += res[3] + res[4]
                 if res[5] > self.max_overlap:
-                    self._flag(r, _E_OVERLAP, i, res[5])
+                    self._flag(r, _guards.OVERLAP, i, res[5])
         return ti.Vector([force[0], force[1], torque, p_wall])
 
     @ti.func
@@ -684,9 +601,9 @@ class Simulation:
         # guards: NaN anywhere shows as a failed comparison
         if not (ti.abs(x_new[0] - 0.5 * self.length) < 0.5 * self.length + self.d
                 and ti.abs(x_new[1] - 0.5 * self.width) < 0.5 * self.width + self.d):
-            code = _E_OUTSIDE
+            code = _guards.OUTSIDE
             if not (ti.abs(v_end[0]) < 1e30 and ti.abs(v_end[1]) < 1e30 and ti.abs(x_new[0]) < 1e30):
-                code = _E_NAN
+                code = _guards.NAN
             self._flag(r, code, i, x_new[0])
         if ti.static(self.absorbing):
             if x_new[0] > self.length - self.d:
@@ -695,13 +612,11 @@ class Simulation:
                 v_end = ti.Vector([0.0, 0.0])
                 w_end = ti.Vector([0.0, 0.0, 0.0])
                 self.active[r, i] = 0
-                self.need_rebuild[r] = 1
+                self.nl.need_rebuild[r] = 1
         self.x[r, i] = x_new
         self.v[r, i] = v_end
         self.w[r, i] = w_end
-        disp = self._min_image(x_new - self.x_ref[r, i])
-        if disp.dot(disp) > self.half_skin2:
-            self.need_rebuild[r] = 1
+        self.nl.check_moved(r, i, x_new)
         self._track(r, i, sp, x_new[0])
         return absorbed
 
@@ -788,8 +703,8 @@ class Simulation:
     @ti.func
     def _replica_step(self, r, t, step):
         """One time step of replica r in serialized loops (modes "serial" and "replicas")."""
-        if self.need_rebuild[r] == 1:
-            self._build_serial(r)
+        if self.nl.need_rebuild[r] == 1:
+            self.nl.build_serial(r)
         pair_books = ti.Vector([0.0, 0.0])
         if ti.static(self.half_list):
             for i in range(self.N):
@@ -803,8 +718,8 @@ class Simulation:
             sphere_books += self._update(r, i, shared)
         self.an_left_prev[r] = self.an_left[r]
         self._add_books(r, pair_books, sphere_books)
-        if self.err[r] != 0:
-            self.err_step[r] = step
+        if self.guards.err[r] != 0:
+            self.guards.err_step[r] = step
 
     @ti.func
     def _add_books(self, r, pair_books, sphere_books):
@@ -831,36 +746,36 @@ class Simulation:
             if idx % self.spread == 0:
                 r = idx // self.spread
                 for s in range(n):
-                    if self.err[r] == 0:
+                    if self.guards.err[r] == 0:
                         step = step0 + s
                         self._replica_step(r, ti.cast(step, ti.f64) * self.dt, step)
 
     # mode "particles": one launch per step; the top-level loops run in order, each in parallel
     @ti.kernel
     def _step_particles(self, step: ti.i64):
-        for r, cx, cy in ti.ndrange(self.R, self.ncx, self.ncy):
-            if self.need_rebuild[r] == 1:
-                self._clear_cell(r, cx, cy)
+        for r, cx, cy in ti.ndrange(self.R, self.nl.ncx, self.nl.ncy):
+            if self.nl.need_rebuild[r] == 1:
+                self.nl.clear_cell(r, cx, cy)
         for r, i in ti.ndrange(self.R, self.N):
-            if self.need_rebuild[r] == 1:
-                self._bin(r, i)
+            if self.nl.need_rebuild[r] == 1:
+                self.nl.bin_sphere(r, i)
         for r, i in ti.ndrange(self.R, self.N):
-            if self.need_rebuild[r] == 1:
-                self._list(r, i)
+            if self.nl.need_rebuild[r] == 1:
+                self.nl.build_list(r, i)
         for r in range(self.R):
-            self.need_rebuild[r] = 0
+            self.nl.need_rebuild[r] = 0
         for r, i in ti.ndrange(self.R, self.N):
-            if self.err[r] == 0:
+            if self.guards.err[r] == 0:
                 self._add_books(r, self._gather(r, i), ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
         t = ti.cast(step, ti.f64) * self.dt
         for r, i in ti.ndrange(self.R, self.N):
-            if self.err[r] == 0:
+            if self.guards.err[r] == 0:
                 self._add_books(r, ti.Vector([0.0, 0.0]), self._update(r, i, self._replica_factors(r, t)))
         for r in range(self.R):
             self.an_left_prev[r] = self.an_left[r]
         for r in range(self.R):
-            if self.err[r] != 0 and self.err_step[r] == 0:
-                self.err_step[r] = step
+            if self.guards.err[r] != 0 and self.guards.err_step[r] == 0:
+                self.guards.err_step[r] = step
 
     # ---- driving the kernels ---------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
@@ -915,69 +830,22 @@ class Simulation:
             callback(self)
 
     def _raise_if_failed(self, chunk: int) -> None:
-        err = self.err.to_numpy()
-        if not err.any():
+        e = self.guards.first_error()
+        if e is None:
             return
-        r = int(np.flatnonzero(err)[0])
-        code = int(err[r])
-        sphere = int(self.err_sphere.to_numpy()[r])
-        step = int(self.err_step.to_numpy()[r])
-        value = float(self.err_value.to_numpy()[r])
-        t = step * self.dt
-        where = f"replica {r}, sphere {sphere}, t = {t:.6g} s (step {step})"
-        per_contact = self.params.collision_time / self.dt
-        if per_contact < _COARSE_DT:
-            hint = f"; try a smaller numerics.dt (now {self.dt:.3g} s, collision_time / {per_contact:.3g})"
-        else:  # dt resolves a contact well: the cause is elsewhere
-            hint = (f"; numerics.dt = {self.dt:.3g} s already resolves a contact ({per_contact:.3g} steps), so "
-                    f"look at the state given (overlapping or too fast spheres) or the parameters")
-            k_mgd = self.params.stiffness * self.d / (self.mass * GRAVITY)
-            if code == _E_OVERLAP and k_mgd < 0.99e4:
-                # overlap ~ load / k: a pack pressed by the plate overlaps more the softer the contact
-                hint = (f"; the contacts are soft (contact.stiffness = {self.params.stiffness:.4g} N/m = "
-                        f"{k_mgd:.3g} m g/d; the reference profile has 1e4 m g/d) and overlaps grow as load / k: "
-                        f"use a stiffer contact.stiffness or numerics.profile = \"reference\"")
-        if code == _E_OVERLAP:
-            msg = (f"overlap {value / self.d:.3g} d exceeds numerics.max_overlap = "
-                   f"{self.max_overlap / self.d:.3g} d at {where}{hint}")
-        elif code == _E_NAN:
-            msg = f"non-finite position or velocity at {where}{hint}"
-        elif code == _E_OUTSIDE:
-            msg = f"sphere left the box (x = {value:.4g} m) at {where}{hint}"
-        elif code == _E_CELL:
-            msg = (f"neighbour cell overflow ({int(value)} spheres > numerics.cell_capacity = "
-                   f"{self.cell_cap}) at {where}; raise numerics.cell_capacity")
-        else:
-            msg = (f"Verlet list overflow ({int(value)} partners > numerics.neighbour_capacity = "
-                   f"{self.nbr_cap}) at {where}; raise numerics.neighbour_capacity")
-        raise SimulationError(msg, replica=r, sphere=sphere, time=t)
+        k_mgd = self.params.stiffness * self.d / (self.mass * GRAVITY)
+        msg = _guards.message(e, dt=self.dt, d=self.d, max_overlap=self.max_overlap, cell_cap=self.nl.cell_cap,
+                              nbr_cap=self.nbr_cap, collision_time=self.params.collision_time,
+                              stiffness=self.params.stiffness, k_mgd=k_mgd)
+        raise SimulationError(msg, replica=e.replica, sphere=e.sphere, time=e.step * self.dt)
 
     # ---- for tests and diagnostics ---------------------------------------------------------------
     def contact_pairs(self) -> list[set[tuple[int, int]]]:
         """Per replica, the set of pairs (i < j) the Verlet lists see in contact now (dist < d)."""
         self._check_alive()
         self._rebuild_now()
-        x = self.x.to_numpy().astype(np.float64)
-        nbr, count = self.nbr.to_numpy(), self.nbr_count.to_numpy()
-        out = []
-        for r in range(self.R):
-            pairs = set()
-            for i in range(self.N):
-                for j in nbr[r, i, :count[r, i]]:
-                    dr = x[r, i] - x[r, j]
-                    if self.periodic:
-                        dr[1] -= self.width * np.round(dr[1] / self.width)
-                    if dr @ dr < self.d**2:
-                        pairs.add((min(i, int(j)), max(i, int(j))))
-            out.append(pairs)
-        return out
-
-    @ti.kernel
-    def _rebuild_kernel(self):
-        ti.loop_config(serialize=True)
-        for r in range(self.R):
-            self._build_serial(r)
+        return self.nl.pairs_in_contact(self.d)
 
     def _rebuild_now(self) -> None:
-        self._rebuild_kernel()
+        self.nl.rebuild_all()
         self._raise_if_failed(0)
