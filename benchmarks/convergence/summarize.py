@@ -5,6 +5,10 @@ summary.json (every number), tables.md (the README's tables) and fig_c2_escape.p
 fig_c1_mixing.png. Agreement with the reference (k = 1e4 m g/d, t_c/50), per observable:
 |mean - mean_ref| <= 2 sqrt(se^2 + se_ref^2), se the standard error over seeds (C2: 4, C1: 2;
 C1's per-seed values are time averages over 30-60 s, which tames the 2-seed se only partly).
+
+A point whose run folder (or analytic.json) is not in DIR keeps the numbers RESULTS/summary.json
+already holds for it, marked ``"carried": true``: the study's folders do not outlive a session, the
+committed summary does, so a study continued in a later session adds its points to the earlier ones.
 """
 
 from __future__ import annotations
@@ -153,11 +157,13 @@ def _fmt(ms, digits=3) -> str:
 
 def summarize(out: Path, results: Path) -> None:
     results.mkdir(parents=True, exist_ok=True)
+    earlier = _load_json(results / "summary.json") or {}
     summary = {"reference": {"k_mgd": REFERENCE[0], "divisor": REFERENCE[1]}, "analytic": [], "c2": {}, "c1": {}}
     lines = []
     a_path = out / "analytic.json"
-    if a_path.exists():
-        rows = {(r["k_mgd"], r["divisor"]): r for r in json.loads(a_path.read_text())}
+    a_rows = json.loads(a_path.read_text()) if a_path.exists() else earlier.get("analytic", [])
+    if a_rows:
+        rows = {(r["k_mgd"], r["divisor"]): r for r in a_rows}
         summary["analytic"] = list(rows.values())
         lines += ["### Analytic cases (MODEL.md §11): value at each k [m g/d] and dt = t_c / divisor", "",
                   "| case | target | test tolerance | " + " | ".join(f"{k:.0e}, /{d:.0f}" for k, d in ORDER if (k, d) in rows) + " |",
@@ -181,6 +187,10 @@ def summarize(out: Path, results: Path) -> None:
         pts = {}
         for kd in ORDER:
             f = out / "runs" / f"{system}-{tag(*kd)}"
+            carried = earlier.get(system, {}).get(tag(*kd))
+            if not f.exists() and carried is not None:
+                pts[kd] = {**carried, "carried": True}
+                continue
             man = _load_json(f / "manifest.json")
             if man is not None and man.get("status") == "failed" and not str(man.get("reason", "")).startswith("interrupted"):
                 pts[kd] = {"error": f"run failed at t = {float(man.get('progress_time') or 0):.3g} s: "
