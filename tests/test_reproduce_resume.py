@@ -93,7 +93,7 @@ def test_interrupted_reproduce_writes_a_partial_report_and_a_rerun_resumes(tmp_p
                   log=lines.append, formats=("png",))
     assert [c[0] for c in calls] == ["c1", "c2"]        # stopped in the second run
     text = (out / "report.md").read_text()
-    assert "## Partial report: the reproduction was interrupted" in text
+    assert "## Partial report: runs are missing" in text
     assert "`paper/c2` (interrupted: started, resumes from its checkpoint on a rerun)" in text
     assert "`paper/c2-light` (interrupted: not started)" in text
     row = next(line for line in text.splitlines() if line.startswith("| C2 fitted b"))
@@ -149,3 +149,29 @@ def test_measure_speed_on_the_engine():
     speed = measure_speed(items, seconds=0.4)
     assert set(speed.rates) == {"c1", "c2"} and all(r > 1e3 for r in speed.rates.values())
     assert speed.setup > 0 and speed.calibration_seconds >= 0.2
+
+
+def test_only_runs_the_rows_named_and_a_later_call_adds_the_rest(tmp_path):
+    calls = []
+    out = tmp_path / "rep"
+    reproduce(out, size="tiny", runner=fake_runner(True, calls), speed=SPEED, log=lambda m: None,
+              formats=("png",), only=["c2", "c2-light"])
+    assert sorted(c[0] for c in calls) == ["c2", "c2-light"]
+    text = (out / "report.md").read_text()
+    assert "`paper/c1` (not run in this call (--only)" in text
+    row = next(line for line in text.splitlines() if line.startswith("| C1 at 16 min"))
+    assert "missing (run paper/c1 unfinished)" in row
+    calls.clear()
+    reproduce(out, size="tiny", runner=fake_runner(True, calls), speed=SPEED, log=lambda m: None,
+              formats=("png",), only=["c1"])              # same folder, another row: allowed
+    assert [c[0] for c in calls] == ["c1"]
+    calls.clear()
+    text = reproduce(out, size="tiny", runner=fake_runner(True, calls), speed=SPEED, log=lambda m: None,
+                     formats=("png",)).read_text()
+    assert len(calls) == len(PLANS["tiny"]) - 3 and "Partial report" not in text
+
+
+def test_only_with_an_unknown_row_is_one_line(tmp_path):
+    with pytest.raises(TaichiSegError, match=r"--only: unknown row c3 \(choose from c1, c2, "):
+        reproduce(tmp_path / "rep", size="tiny", runner=fake_runner(True), speed=SPEED, log=lambda m: None,
+                  only=["c3"])

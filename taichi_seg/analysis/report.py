@@ -321,10 +321,10 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
              " Times in seconds (the paper's time unit is not stated; seconds is the most plausible"
              " reading, MODEL.md section 10).", ""]
     if missing:
-        lines += ["## Partial report: the reproduction was interrupted", "",
-                  f"{len(missing)} run(s) did not finish; the rows they feed say \"missing\". Run the same "
-                  "command again with the same `--out`: finished runs are reused, interrupted ones resume from "
-                  "their checkpoints.", ""]
+        lines += ["## Partial report: runs are missing", "",
+                  f"{len(missing)} run(s) are not there (interrupted, or left out with `--only`); the rows they "
+                  "feed say \"missing\". Run the command again with the same `--out`: finished runs are reused, "
+                  "interrupted ones resume from their checkpoints.", ""]
         for jid, why in missing.items():
             key = jid.split("/", 1)[-1]
             rows = [text for qid, text, _ in QUANTITIES if ROW_RUN.get(qid) == key]

@@ -147,7 +147,7 @@ def cmd_reproduce(args) -> int:
     log(f"reproduce: runs and report in {out} (rerun with --out {out} to reuse and resume them)")
     report = reproduce(out, size=size, arch=args.arch, calibration=calibration, workers=args.workers,
                        progress=not args.quiet and args.workers == 1, profile=args.profile,
-                       log=log)
+                       log=log, only=args.only.split(",") if args.only else None)
     print(report)
     if args.gallery:
         from ..analysis.gallery import write_gallery
@@ -237,6 +237,10 @@ def add_subcommands(subparsers) -> None:
                         "small files a reader needs) into DIR, e.g. docs/results/paper")
     p.add_argument("--workers", type=int, default=2,
                    help="runs at once, each in its own process (default 2: one per core here)")
+    p.add_argument("--only", metavar="ROWS",
+                   help="run only these rows, comma-separated (c1, c2, c2-light, c2-no-sliding, "
+                        "c2-no-rolling-friction); the report names the others as missing until a call "
+                        "with the same --out runs them")
     p.add_argument("--quiet", action="store_true",
                    help="no progress bars (the estimate and one line per finished run still go to stderr)")
     p.set_defaults(func=cmd_reproduce)

@@ -17,7 +17,7 @@ import time
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Callable, Mapping
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -336,7 +336,8 @@ def _install_stop_signals():
 def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable | None = None,
               calibration: Mapping | None = None, progress: bool = False, log=print,
               formats=("png", "pdf"), workers: int = 1, profile: str | None = None,
-              resumer: Callable | None = None, speed: Speed | None = None) -> Path:
+              resumer: Callable | None = None, speed: Speed | None = None,
+              only: Sequence[str] | None = None) -> Path:
     """Run c1, c2, c2-light and both ablations, analyse them and write ``report.md``.
 
     Before starting it prints an estimate of the wall time (``speed``, or a few seconds' measurement
@@ -362,11 +363,22 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
             ``taichi_seg.recording.resume_run``.
         speed: this machine's speed for the estimate; None measures it (default runner only;
             with another runner no estimate is made).
+        only: run only the rows with these keys (``c1``, ``c2``, ``c2-light``, ``c2-no-sliding``,
+            ``c2-no-rolling-friction``), in both columns; the others are reused if an earlier call
+            finished them in ``out_dir``, else the report names them as not run. The settings
+            check covers every row, so later calls with other ``only`` add to the same folder.
     Returns:
         Path of report.md.
     """
     if size not in PLANS:
         raise TaichiSegError(f"unknown size {size!r} (choose from {', '.join(PLANS)})")
+    keys = [spec.key for spec in PLANS[size]]
+    rows = None if only is None else list(only)
+    if rows is not None:
+        unknown = [k for k in rows if k not in keys]
+        if unknown or not rows:
+            raise TaichiSegError(f"--only: unknown row {', '.join(unknown) or '(none given)'} "
+                                 f"(choose from {', '.join(keys)})")
     default_runner = runner is None
     if default_runner:
         load_runner()  # fail early, with a clear message, if the runner is missing
@@ -379,6 +391,9 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
              f"Arch: `{arch}`."]
     if profile is not None:
         notes.append(f"Numerics profile: `{profile}` (each run's manifest records its resolved k and dt).")
+    if rows is not None:
+        notes.append(f"This call ran only the rows {', '.join(rows)} (`--only`); rows finished by earlier "
+                     f"calls into the same folder are reused.")
     notes += [f"Run {_describe(s)}" for s in PLANS[size]]
     sets = [("paper", {})] + ([("calibrated", dict(calibration.get("overrides", {})))] if calibration else [])
     swaps = dict((calibration or {}).get("scenarios", {}))
@@ -452,11 +467,14 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
         tracker.done(jid, wall, how)
 
     todo = []
+    skipped: dict[str, str] = {}
     for job in jobs:
         jid, label, spec, kwargs, folder = job
         state, reason, _ = states[jid]
         if state == "reuse":
             finish(jid, label, spec, folder, folder, None, 0.0, "reused")
+        elif rows is not None and spec.key not in rows:
+            skipped[jid] = "not run in this call (--only): run it with the same --out to add it"
         elif state == "failed":
             finish(jid, label, spec, folder, None, reason, 0.0, "failed")
         else:
@@ -489,12 +507,12 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
     finally:
         for sig, handler in old_signals.items():
             signal.signal(sig, handler)
-    missing = None
+    missing = dict(skipped) or None
     if interrupted:
-        missing = {jid: "interrupted: " + ("started, resumes from its checkpoint on a rerun"
-                                           if (folder / MANIFEST).exists() else "not started")
-                   for jid, label, spec, _, folder in jobs
-                   if spec.key not in made[label] and jid not in failures}
+        missing = {**skipped, **{jid: "interrupted: " + ("started, resumes from its checkpoint on a rerun"
+                                                         if (folder / MANIFEST).exists() else "not started")
+                                 for jid, label, spec, _, folder in jobs
+                                 if spec.key not in made[label] and jid not in failures and jid not in skipped}}
     report = write_report(out_dir, made["paper"], made.get("calibrated"), calibration, notes=notes,
                           failures=failures, missing=missing)
     if interrupted:
