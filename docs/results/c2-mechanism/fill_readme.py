@@ -14,6 +14,7 @@ blocks = {
     "ROWS": mt.rows_table(data),
     "LIGHT": "\n".join(mt.light_table(light).split("\n") + ([mt.light_runs_table(data)] if mt.light_runs_table(data) else [])),
     "RANK": mt.rank_table(data),
+    "RANK50": mt.rank_table(data, "n50"),
 }
 text = (here / "README.md").read_text()
 for name, table in blocks.items():

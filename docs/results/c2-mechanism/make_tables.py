@@ -214,12 +214,13 @@ def rows_table(data):
     return "\n".join(out)
 
 
-def rank_table(data):
+def rank_table(data, prefix="n100"):
+    """The open choices ranked by kappa, from data/<prefix>_<option>.json (n100: 50 + 50, n50: 25 + 25)."""
     head = ["| option | light left 120 s | dark left 120 s | light rate f_l P_l [1/s] | P_l / P_d | "
             "lambda l / d [d] | kappa [16-84 %] | regime | seeds |", "|---|---|---|---|---|---|---|---|---|"]
     rows, missing = [], []
     for name, lab, text in RANK:
-        f = data / f"{name}.json"
+        f = data / f"{name.replace('n100', prefix, 1)}.json"
         if not f.exists():
             missing.append(text)
             continue
@@ -244,11 +245,15 @@ def rank_table(data):
 
 def light_runs_table(data):
     """Rows of the light-only table from CLI run folders data/runs/c2-light-n<N>-ew<e> (finished or not)."""
-    from taichi_seg.analysis.run import load_run
+    from taichi_seg.analysis.run import read_run as load_run
 
     rows = []
     pb, pc = PAPER["c2-light"]["b"], PAPER["c2-light"]["c"]
-    for folder in sorted((data / "runs").glob("c2-light-n*-ew*")):
+    def order(folder):
+        n, ew = folder.name[len("c2-light-n"):].split("-ew")
+        return int(n), -float(ew)
+
+    for folder in sorted((data / "runs").glob("c2-light-n*-ew*"), key=order):
         try:
             run = load_run(folder)
         except Exception:  # noqa: BLE001 - a run that has not written its records yet
