@@ -55,3 +55,8 @@ def test_neighbours_refuse_a_periodic_box_narrower_than_three_cells():
     p = ts.load_params("c2", {"box.transverse": "periodic", "box.width": 0.013})
     with pytest.raises(ts.ConfigError, match="at least 3 list cut-offs"):
         ts.Simulation(p, np.zeros((1, 4), int))
+
+
+def test_soft_hint_writes_the_stiffness_in_both_units():
+    text = numerics_hint(guards.OVERLAP, 2.0e-5, 1.0e-3, 661.3, 1.0e3)
+    assert "contact.stiffness = 661.3 N/m = 1e3 m g/d" in text

@@ -57,7 +57,8 @@ def numerics_hint(code: int, dt: float, collision_time: float, stiffness: float,
         return f"; try a smaller numerics.dt (now {dt:.3g} s, collision_time / {per_contact:.3g})"
     if code == OVERLAP and k_mgd < 0.99 * REFERENCE_K_MGD:
         # overlap ~ load / k: a pack pressed by the plate overlaps more the softer the contact
-        return (f"; the contacts are soft (contact.stiffness = {stiffness:.4g} N/m = {k_mgd:.3g} m g/d; the "
+        mgd = f"{k_mgd:.3g}".replace("e+0", "e").replace("e+", "e")
+        return (f"; the contacts are soft (contact.stiffness = {stiffness:.4g} N/m = {mgd} m g/d; the "
                 f"reference profile has 1e4 m g/d) and overlaps grow as load / k: use a stiffer "
                 f"contact.stiffness or numerics.profile = \"reference\"")
     return (f"; numerics.dt = {dt:.3g} s already resolves a contact ({per_contact:.3g} steps), so look at "
