@@ -7,7 +7,7 @@ whole system (all replicas advance together), for
 - C2, 100 spheres (50 + 50) per replica on the hill, 4 and 32 replicas;
 
 each under the numerics profiles "reference" (k = 1e4 m g/d, dt = t_c/50) and "fast"
-(PROVISIONAL: k = 1e3 m g/d, dt = t_c/30; issue 13), side by side, and LAMMPS on C1 (R = 1) at the
+(k = 1e4 m g/d, dt = t_c/20; MODEL.md §7.1), side by side, and LAMMPS on C1 (R = 1) at the
 reference dt when ``lmp`` or ``lmp_serial`` is on PATH (or TAICHI_SEG_LMP names it; skipped with a
 note otherwise). From the medians it extrapolates the wall time of the paper's full C1 (960 s,
 2000 spheres, one replica) and of a 600 s, 4-seed C2.
@@ -228,7 +228,7 @@ def main(argv=None) -> int:
         "taichi": runtime.taichi_version(), "arch": arch, "rounds": args.rounds,
         "drive_periods_per_measurement": args.periods, "quick": args.quick,
         "wall_seconds": time.perf_counter() - t_start,
-        "note": "fast profile is PROVISIONAL (not validated by the convergence study, issue 13 item 1); "
+        "note": "profiles: MODEL.md §7.1 and docs/results/numerics-convergence; "
                 "timings on shared machines are noisy",
         "results": rows, "lammps": lammps_row, "lammps_note": lammps_note,
     }

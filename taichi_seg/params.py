@@ -234,7 +234,7 @@ class NumericsProfile:
 
     k = ``stiffness_mgd`` x m g / d with m g / d rounded down to four digits as the shipped
     configs always had it (1e4 m g/d = 6613 N/m; computed as floor(1e4 m g/d) / (1e4 /
-    stiffness_mgd), so the reference is 6613.0 N/m and fast 661.3 N/m to the bit, the values
+    stiffness_mgd), so k = 1e4 m g/d is 6613.0 N/m and 1e3 is 661.3 N/m to the bit, the values
     earlier runs and probes set by hand); dt = t_c / ``dt_divisor`` with t_c the pair collision
     time at that k. Used where ``contact.stiffness = "profile"`` and ``numerics.dt = "auto"``; a number
     set for either (config file, ``--set``, a sweep or calibration override) wins over the profile.
@@ -243,20 +243,20 @@ class NumericsProfile:
     name: str
     stiffness_mgd: float  #: k in units of m g / d [-]
     dt_divisor: float     #: dt = t_c / dt_divisor [-]
-    provisional: bool     #: not yet backed by the convergence study (issue 13 item 1)
+    provisional: bool     #: not backed by the convergence study (docs/results/numerics-convergence)
     note: str
 
 
-#: The numerics profiles. "reference" is the default and every result so far; "fast" is
-#: PROVISIONAL: a 3.2x longer collision time and 30 steps per collision (5.3x fewer steps), chosen
-#: before the convergence study (issue 13 item 1) exists; do not use it for published numbers.
+#: The numerics profiles (MODEL.md §7.1). "reference" is the default; "fast" is the fastest pair the
+#: convergence study (docs/results/numerics-convergence) supports for both C1 and C2: the same k,
+#: 20 steps per collision instead of 50 (2.5x fewer steps). Softer contacts are not: at k = 3e3
+#: m g/d the dense C1 pack runs 20 % hotter, at 1e3 it trips the overlap guard.
 PROFILES = {
-    "reference": NumericsProfile("reference", 1.0e4, 50.0, False,
-                                 "k = 1e4 m g/d, dt = t_c/50: every result so far"),
-    "fast": NumericsProfile("fast", 1.0e3, 30.0, True,
-                            "PROVISIONAL: k = 1e3 m g/d, dt = t_c/30, not validated by the convergence study; "
-                            "too soft for C1 (the 2000-sphere pack trips the 0.1 d overlap guard about 1 s "
-                            "into the drive)"),
+    "reference": NumericsProfile("reference", 1.0e4, 50.0, False, "k = 1e4 m g/d, dt = t_c/50"),
+    "fast": NumericsProfile("fast", 1.0e4, 20.0, False,
+                            "k = 1e4 m g/d, dt = t_c/20 (2.5x fewer steps): agrees with the reference on every "
+                            "C2 observable and on C1's but one (the normal dashpot's share of the dissipation, "
+                            "+1.4 %) in the convergence study"),
 }
 DEFAULT_PROFILE = "reference"
 
@@ -676,8 +676,8 @@ PER_REPLICA_KEYS = (
 
 #: Help text of the commands' ``--profile`` option.
 PROFILE_HELP = ('numerics profile: "reference" (k = 1e4 m g/d, dt = t_c/50; the default) or "fast" '
-                "(PROVISIONAL, not validated: k = 1e3 m g/d, dt = t_c/30, ~5x fewer steps; too soft for C1, "
-                "whose dense pack trips the overlap guard); an explicit "
+                "(k = 1e4 m g/d, dt = t_c/20, 2.5x fewer steps; checked against the reference by the "
+                "convergence study, docs/results/numerics-convergence); an explicit "
                 "contact.stiffness or numerics.dt (config, --set) wins over it")
 
 

@@ -169,8 +169,8 @@ def test_overlap_guard_names_replica_sphere_and_time():
 
 
 def test_overlap_guard_with_soft_contacts_names_the_stiffness():
-    """A well-resolved collision that still overlaps too far because k is soft (the fast profile's
-    C1 failure) says so, instead of blaming dt or the state."""
+    """A well-resolved collision that still overlaps too far because k is soft (C1 at k = 1e3 m g/d:
+    the pack trips the guard) says so, instead of blaming dt or the state."""
     p = frictionless({"contact.stiffness": 66.13})   # 1e2 m g/d, dt = t_c/50 from it
     sim = ts.Simulation(p, np.array([[0, 0]]))
     sim.set_state(position=[[(0.1, 0.05), (0.1 + 1.01 * D, 0.05)]], velocity=[[(0.5, 0), (-0.5, 0)]])

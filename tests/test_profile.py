@@ -1,7 +1,8 @@
 """Numerics profiles (issue 13 item 2): resolution of k and dt, precedence, CLI, manifests.
 
-"reference" is today's numerics (k = 1e4 m g/d = 6613 N/m, dt = t_c/50); "fast" is provisional
-(k = 1e3 m g/d, dt = t_c/30). An explicit contact.stiffness or numerics.dt wins over the profile.
+"reference" is today's numerics (k = 1e4 m g/d = 6613 N/m, dt = t_c/50); "fast" keeps k and takes
+dt = t_c/20 (MODEL.md §7.1, the convergence study's choice). An explicit contact.stiffness or
+numerics.dt wins over the profile.
 """
 
 import json
@@ -32,15 +33,13 @@ def test_reference_profile_is_todays_numerics_to_the_bit(config):
 def test_fast_profile_resolves_k_and_dt():
     ref = ts.load_params("c2")
     fast = ts.load_params("c2", {"numerics.profile": "fast"})
-    assert fast.profile.provisional and "PROVISIONAL" in fast.profile.note
-    assert fast.stiffness == 661.3                     # what the C2 probes set by hand (contact.stiffness=661.3)
-    assert fast.stiffness == pytest.approx(1e3 * _mgd(fast), rel=2e-4)
-    assert fast.dt == pytest.approx(fast.collision_time / 30, rel=1e-12)
-    # t_c ~ 1/sqrt(k): 3.16x longer contacts, and 30 instead of 50 steps each: ~5.3x fewer steps
-    assert fast.collision_time / ref.collision_time == pytest.approx(math.sqrt(10), rel=1e-9)
-    by_hand = ts.load_params("c2", {"contact.stiffness": 661.3, "numerics.profile": "fast"})
-    assert by_hand.dt == fast.dt and by_hand.gamma_n == fast.gamma_n    # bit for bit
-    assert ref.dt * 5.2 < fast.dt < ref.dt * 5.4
+    assert not fast.profile.provisional and "convergence study" in fast.profile.note
+    assert fast.stiffness == ref.stiffness == 6613.0   # the same contacts: the study found k matters for C1
+    assert fast.dt == pytest.approx(fast.collision_time / 20, rel=1e-12)
+    assert fast.collision_time == ref.collision_time and fast.gamma_n == ref.gamma_n
+    assert fast.dt == pytest.approx(2.5 * ref.dt, rel=1e-12)   # 20 instead of 50 steps per collision
+    soft = ts.load_params("c2", {"contact.stiffness": 1983.9, "numerics.profile": "fast"})   # 3e3 m g/d
+    assert soft.dt == pytest.approx(soft.collision_time / 20, rel=1e-12)   # dt "auto" follows the k in force
     # restitution is kept: gamma_N follows k
     assert math.exp(-fast.gamma_n * fast.collision_time / 2) == pytest.approx(0.90, rel=1e-12)
 
@@ -48,9 +47,9 @@ def test_fast_profile_resolves_k_and_dt():
 def test_explicit_stiffness_and_dt_win_over_the_profile():
     p = ts.load_params("c2", {"numerics.profile": "fast", "contact.stiffness": 5000.0})
     assert p.stiffness == 5000.0                       # explicit k wins
-    assert p.dt == pytest.approx(p.collision_time / 30)   # dt "auto" still follows the profile's divisor
+    assert p.dt == pytest.approx(p.collision_time / 20)   # dt "auto" still follows the profile's divisor
     q = ts.load_params("c2", {"numerics.profile": "fast", "numerics.dt": 1e-5})
-    assert q.dt == 1e-5 and q.stiffness == 661.3
+    assert q.dt == 1e-5 and q.stiffness == 6613.0
     rec = p.numerics_record()
     assert rec["stiffness_from"] == "contact.stiffness" and rec["dt_from"] == "profile"
     assert q.numerics_record()["dt_from"] == "numerics.dt"
@@ -130,13 +129,13 @@ def test_manifest_records_profile_and_resolved_k_and_dt():
     from taichi_seg.recording import _manifest
     from taichi_seg.scenarios import resolve
 
-    for profile, k in (("reference", 6613.0), ("fast", 661.3)):
+    for profile, k in (("reference", 6613.0), ("fast", 6613.0)):
         plan = resolve("c2", replicas=1, overrides={"numerics.profile": profile})
         params = plan.params()
         m = json.loads(json.dumps(_manifest(plan, params, "cpu", None, None)))
         assert m["numerics_profile"] == profile and m["stiffness"] == k and m["dt"] == params.dt
         assert m["numerics"]["profile"] == profile and m["numerics"]["stiffness"] == k
-        assert m["numerics"]["steps_per_collision"] == pytest.approx(50 if profile == "reference" else 30)
+        assert m["numerics"]["steps_per_collision"] == pytest.approx(50 if profile == "reference" else 20)
         assert m["params"]["numerics"]["profile"] == profile
 
 
@@ -149,4 +148,4 @@ def test_sweep_pins_the_profiles_dt():
     fast = plan_sweep(SweepSpec("c2", axes=axes, seconds=10.0, overrides={"numerics.profile": "fast"}))
     assert fast.common["numerics.dt"] == pytest.approx(ts.load_params("c2", {"numerics.profile": "fast"}).dt)
     assert ref.common["numerics.dt"] == pytest.approx(ts.load_params("c2").dt)
-    assert fast.params[0].stiffness == 661.3
+    assert fast.params[0].stiffness == 6613.0

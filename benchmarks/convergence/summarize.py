@@ -144,6 +144,18 @@ def c1_point(folder: Path) -> dict:
         out[k] = _mean_se(per_seed)
         out[f"{k}_series"] = np.nanmean(v, axis=0).tolist()
     out["mixing_end"] = _mean_se(series["mixing"][:, -1])
+    # cycle-averaged books from timeseries.csv (a row a second, every drive phase over 30-60 s):
+    # kinetic energy per sphere, drive power per sphere, and the share of it each channel takes
+    t, ts = run.time, run.series
+    i0, i1 = int(np.argmin(np.abs(t - C1_WINDOW[0]))), int(np.argmin(np.abs(t - C1_WINDOW[1])))
+    if i1 > i0:
+        n_sph = active[0].sum(axis=-1).astype(float)  # (R,) active spheres per replica
+        unit = m * GRAVITY * p.spheres.diameter
+        out["ke_cycle"] = _mean_se(np.nanmean(ts["kinetic"][:, i0:i1 + 1], axis=1) / n_sph / unit)
+        p_in = (ts["work_drive"][:, i1] - ts["work_drive"][:, i0]) / (t[i1] - t[i0])
+        out["power_in"] = _mean_se(p_in / n_sph / unit)  # [m g d / s]
+        for ch in ("normal", "tangential", "substrate", "walls"):
+            out[f"share_{ch}"] = _mean_se((ts[f"diss_{ch}"][:, i1] - ts[f"diss_{ch}"][:, i0]) / (t[i1] - t[i0]) / p_in)
     out["energy_residual"] = max(_energy_residual(run.series))
     return out
 
@@ -215,10 +227,16 @@ def summarize(out: Path, results: Path) -> None:
                       "| k [m g/d] | dt | " + " | ".join(keys) + " | kappa [16-84 %] | energy residual | wall [s] | agrees |",
                       "|---" * (len(keys) + 6) + "|"]
         else:
-            keys = ["ke_light", "ke_dark", "rolling", "mixing", "mixing_end", "overlap"]
+            keys = ["ke_light", "ke_dark", "rolling", "mixing", "mixing_end", "overlap", "ke_cycle", "power_in",
+                    "share_normal", "share_tangential", "share_substrate"]
             lines += ["### C1 (2000 spheres, 2 seeds, 60 s): 30-60 s averages (overlap: max), mean ± se over seeds", "",
-                      "| k [m g/d] | dt | KE light [m g d] | KE dark [m g d] | fraction rolling | mixing index | mixing at 60 s | max overlap [d] | energy residual | wall [s] | agrees |",
-                      "|---" * 11 + "|"]
+                      "KE light/dark, rolling, mixing: from the 7 snapshots at 30, 35, ..., 60 s (each at its own drive "
+                      "phase); KE cycle, drive power and the dissipation shares: from timeseries.csv (a row a second, "
+                      "every phase), per sphere.", "",
+                      "| k [m g/d] | dt | KE light [m g d] | KE dark [m g d] | fraction rolling | mixing index | "
+                      "mixing at 60 s | max overlap [d] | KE cycle [m g d] | drive power [m g d/s] | share normal | "
+                      "share tangential | share substrate | energy residual | wall [s] | agrees |",
+                      "|---" * 16 + "|"]
         for kd in ORDER:
             if kd not in pts:
                 continue
@@ -226,11 +244,11 @@ def summarize(out: Path, results: Path) -> None:
             if "error" in v:
                 lines.append(f"| {kd[0]:.0e} | t_c/{kd[1]:.0f} | error: {v['error']} |")
                 continue
-            agree = {k: _agree(v[k], ref[k]) for k in keys if k != "overlap"}
+            agree = {k: _agree(v.get(k, (math.nan, math.nan)), ref.get(k, (math.nan, math.nan))) for k in keys if k != "overlap"}
             v["agrees"] = agree
             bad = [k for k, ok in agree.items() if ok is False]
             verdict = "reference" if kd == REFERENCE else ("yes" if not bad else "no: " + ", ".join(bad))
-            cells = [_fmt(v[k]) for k in keys]
+            cells = [_fmt(v.get(k, (math.nan, math.nan))) for k in keys]
             if system == "c2":
                 kap = v.get("kappa")
                 cells.append(f"{kap[0]:.2f} [{kap[1]:.2f}-{kap[2]:.2f}]" if kap else "–")
