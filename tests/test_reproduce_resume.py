@@ -175,3 +175,16 @@ def test_only_with_an_unknown_row_is_one_line(tmp_path):
     with pytest.raises(TaichiSegError, match=r"--only: unknown row c3 \(choose from c1, c2, "):
         reproduce(tmp_path / "rep", size="tiny", runner=fake_runner(True), speed=SPEED, log=lambda m: None,
                   only=["c3"])
+
+
+def test_the_estimate_counts_only_the_rows_that_run(tmp_path):
+    lines_all, lines_c1 = [], []
+    reproduce(tmp_path / "a", size="tiny", runner=fake_runner(True), speed=SPEED, log=lines_all.append,
+              formats=("png",))
+    reproduce(tmp_path / "b", size="tiny", runner=fake_runner(True), speed=SPEED, log=lines_c1.append,
+              formats=("png",), only=["c1"])
+    c1 = next(s for s in PLANS["tiny"] if s.key == "c1")
+    expected = _minutes(SPEED.seconds(planned_work(c1, c1.kwargs)))
+    est = next(line for line in lines_c1 if "estimated wall time" in line)
+    assert f"estimated wall time {expected} " in est
+    assert next(line for line in lines_all if "estimated wall time" in line) != est

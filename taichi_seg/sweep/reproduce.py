@@ -424,12 +424,14 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
     try:
         if speed is None and default_runner:
             log("reproduce: measuring this machine's speed (a few seconds, plus compiling)...")
-            speed = measure_speed([(spec, kw) for jid, _, spec, kw, _ in jobs if states[jid][0] != "reuse"]
+            speed = measure_speed([(spec, kw) for jid, _, spec, kw, _ in jobs if states[jid][0] != "reuse"
+                                   and (rows is None or spec.key in rows)]
                                   or [(jobs[0][2], jobs[0][3])], arch=arch)
         if speed is not None:
             for jid, _, spec, kwargs, _ in jobs:
                 state, _, frac = states[jid]
-                estimates[jid] = 0.0 if state in ("reuse", "failed") else \
+                left_out = rows is not None and spec.key not in rows
+                estimates[jid] = 0.0 if state in ("reuse", "failed") or left_out else \
                     speed.setup + (1.0 - frac) * (speed.seconds(planned_work(spec, kwargs)) - speed.setup)
     except Exception as exc:  # noqa: BLE001 - a failed estimate must not stop the study
         log(f"reproduce: no time estimate ({type(exc).__name__}: {exc})")
@@ -442,7 +444,7 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
     if speed is not None:
         total = schedule_seconds([e for e in estimates.values() if e], n_workers)
         work = sum(planned_work(spec, kw).sphere_steps for jid, _, spec, kw, _ in jobs
-                   if states[jid][0] in ("new", "resume"))
+                   if states[jid][0] in ("new", "resume") and (rows is None or spec.key in rows))
         log(f"reproduce: estimated wall time {_minutes(total)} (~{_clock_at(total)}) for {work:.3g} sphere-steps "
             f"on {n_workers} worker{'s' if n_workers > 1 else ''}, from this machine's speed now "
             f"({speed.describe()}; measured in {speed.calibration_seconds:.0f} s)")
