@@ -47,7 +47,7 @@ ti = runtime._taichi()
 from .physics import guards as _guards  # noqa: E402
 from .physics.contact import contact_force  # noqa: E402
 from .physics.guards import Guards  # noqa: E402
-from .physics.neighbours import Neighbours  # noqa: E402
+from .physics.neighbours import Neighbours, check_box  # noqa: E402
 from .physics.walls import wall_distance, wall_force  # noqa: E402
 from .physics.hill import foot_factors, plane_factors, slope_factors  # noqa: E402
 from .physics.substrate import project, rolling_friction  # noqa: E402
@@ -87,6 +87,9 @@ class Simulation:
     The initial state is every slot at rest on a triangular lattice filling the box from the left
     (when N fits there); use :meth:`set_state` to set positions, velocities and spins.
     """
+
+    #: the guards' class (a profiling subclass may swap in one whose flag does nothing)
+    guards_class = Guards
 
     def __init__(self, params: Params, species, arch: str = "cpu", seed: int = 0,
                  replica_params: Sequence[Params] | None = None, mode: str = "auto",
@@ -161,6 +164,7 @@ class Simulation:
         self.nu_wall_species = p.contact.wall_friction == "species"
         self.max_overlap = p.numerics.max_overlap * self.d
         self.nbr_cap = p.numerics.neighbour_capacity
+        check_box(self.width, self.periodic, (1.0 + p.numerics.skin) * self.d, p.source)  # before allocating
         # (axis, inward sign, position) of each wall: x = 0, x = L, and y = 0, y = W unless periodic
         self._walls = [(0, 1.0, 0.0), (0, -1.0, self.length)]
         if not self.periodic:
@@ -187,7 +191,7 @@ class Simulation:
         self.rp_slope = ti.Vector.field(2, float, shape=R)  # (tan theta_L, s_R)
         # guards (first error per replica) and the neighbour structure (cell list -> Verlet list)
         p = self.params
-        self.guards = Guards(R)
+        self.guards = self.guards_class(R)
         self.nl = Neighbours(self.x, self.active, self.guards, length=self.length, width=self.width,
                              periodic=self.periodic, diameter=self.d, skin=p.numerics.skin,
                              cell_capacity=p.numerics.cell_capacity, neighbour_capacity=self.nbr_cap,

@@ -60,3 +60,10 @@ def test_neighbours_refuse_a_periodic_box_narrower_than_three_cells():
 def test_soft_hint_writes_the_stiffness_in_both_units():
     text = numerics_hint(guards.OVERLAP, 2.0e-5, 1.0e-3, 661.3, 1.0e3)
     assert "contact.stiffness = 661.3 N/m = 1e3 m g/d" in text
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf")])
+def test_nan_guard_message_survives_a_non_finite_value(value):
+    text = _msg(guards.NAN, value)
+    assert text.startswith("non-finite position or velocity at replica 1, sphere 7")
+    assert "sphere left the box (x = inf m)" in _msg(guards.OUTSIDE, float("inf"))

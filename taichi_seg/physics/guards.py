@@ -70,8 +70,10 @@ def message(e: GuardError, *, dt: float, d: float, max_overlap: float, cell_cap:
     """The one-line message of :data:`MESSAGES` for error ``e`` (lengths in m, dt in s)."""
     t = e.step * dt
     where = f"replica {e.replica}, sphere {e.sphere}, t = {t:.6g} s (step {e.step})"
+    # a count only for the capacity errors: the NaN guard's value is often NaN or inf
+    count = int(e.value) if e.code in (CELL, NEIGHBOUR) else None
     return MESSAGES[e.code].format(
-        value=e.value, count=int(e.value), overlap_d=e.value / d, max_overlap_d=max_overlap / d, where=where,
+        value=e.value, count=count, overlap_d=e.value / d, max_overlap_d=max_overlap / d, where=where,
         hint=numerics_hint(e.code, dt, collision_time, stiffness, k_mgd), cell_cap=cell_cap, nbr_cap=nbr_cap)
 
 

@@ -25,6 +25,14 @@ from . import guards as _guards
 STATE_FIELDS = ("nbr", "nbr_count", "x_ref", "need_rebuild")
 
 
+def check_box(width: float, periodic: bool, cutoff: float, source: str = "") -> None:
+    """The 3-cell check: a periodic box needs 3 cells across, else the 3 x 3 stencil would visit a
+    cell twice. Raises ConfigError; call it before allocating anything."""
+    if periodic and max(1, int(width / cutoff)) < 3:
+        raise ConfigError(f"{source}: box.width must be at least 3 list cut-offs "
+                          f"({3 * cutoff:.4g} m) with periodic transverse boundaries")
+
+
 @ti.data_oriented
 class Neighbours:
     """Cell list and Verlet lists of R replicas of N spheres whose centres are ``x`` (R, N) vec2.
@@ -51,10 +59,7 @@ class Neighbours:
         self.half_list = half_list
         self.ncx = max(1, int(length / self.cutoff))
         self.ncy = max(1, int(width / self.cutoff))
-        if periodic and self.ncy < 3:
-            # with fewer than 3 cells across, the 3 x 3 stencil would visit a cell twice
-            raise ConfigError(f"{source}: box.width must be at least 3 list cut-offs "
-                              f"({3 * self.cutoff:.4g} m) with periodic transverse boundaries")
+        check_box(width, periodic, self.cutoff, source)
         self.cell_w = length / self.ncx
         self.cell_h = width / self.ncy
         self.cell_count = ti.field(ti.i32, shape=(R, self.ncx, self.ncy))
