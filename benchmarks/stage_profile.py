@@ -6,8 +6,8 @@ interleaved rounds, medians reported in JSON:
 1. **Stages removed one at a time**: subclasses of Simulation whose ``@ti.func`` for one stage does
    nothing (Taichi compiles the subclass's override), timed against the full step on the same
    state: the escape anatomy (``_track``), the energy books (``_add_books``), the guards' error
-   flags (``_flag`` and ``Guards.flag``, so the neighbour build's overflow flags too; LLVM then
-   drops the comparisons that only feed them). Removing these changes
+   flags (``Guards.flag``, swapped in through ``Simulation.guards_class``, so the neighbour build's
+   overflow flags too; LLVM then drops the comparisons that only feed them). Removing these changes
    no trajectory, so the difference is that stage's cost.
 2. **Stages run alone** on a frozen state: the pair loop (search of the Verlet list + contact law,
    ``_scatter``/``_gather``) repeated n times, and the neighbour rebuild (``Neighbours.build_serial``) with
@@ -61,10 +61,6 @@ def variants():
     @ti.data_oriented
     class NoGuards(Simulation):
         guards_class = SilentGuards  # every flag: the step's and the neighbour build's overflows
-
-        @ti.func
-        def _flag(self, r, code, i, value):
-            pass
 
     @ti.data_oriented
     class Probe(Simulation):

@@ -163,8 +163,7 @@ class Simulation:
         self.nu_mean = p.contact.sphere_friction == "mean"
         self.nu_wall_species = p.contact.wall_friction == "species"
         self.max_overlap = p.numerics.max_overlap * self.d
-        self.nbr_cap = p.numerics.neighbour_capacity
-        check_box(self.width, self.periodic, (1.0 + p.numerics.skin) * self.d, p.source)  # before allocating
+        check_box(self.width, self.periodic, self.d, p.numerics.skin, p.source)  # before allocating
         # (axis, inward sign, position) of each wall: x = 0, x = L, and y = 0, y = W unless periodic
         self._walls = [(0, 1.0, 0.0), (0, -1.0, self.length)]
         if not self.periodic:
@@ -194,8 +193,8 @@ class Simulation:
         self.guards = self.guards_class(R)
         self.nl = Neighbours(self.x, self.active, self.guards, length=self.length, width=self.width,
                              periodic=self.periodic, diameter=self.d, skin=p.numerics.skin,
-                             cell_capacity=p.numerics.cell_capacity, neighbour_capacity=self.nbr_cap,
-                             half_list=self.half_list, source=p.source)
+                             cell_capacity=p.numerics.cell_capacity,
+                             neighbour_capacity=p.numerics.neighbour_capacity, half_list=self.half_list)
         # escape anatomy (MODEL.md section 13)
         self.an_on = ti.field(ti.i32, shape=(R, N))  # 1 while sphere i is on an excursion
         self.an_max = ti.field(float, shape=(R, N))  # largest x of the current excursion [m]
@@ -205,8 +204,9 @@ class Simulation:
         self.an_left = ti.field(ti.i32, shape=R)  # spheres in play now
         self.an_left_prev = ti.field(ti.i32, shape=R)  # ... at the start of the step (sets the edge)
         # every field of the state dict, by its name there
-        self._state = {name: getattr(self, name) for name in _STATE_FIELDS + _ANATOMY_FIELDS
-                       if name not in self.nl.state_fields()} | self.nl.state_fields()
+        own = self.nl.state_fields()
+        self._state = {name: own[name] if name in own else getattr(self, name)
+                       for name in _STATE_FIELDS + _ANATOMY_FIELDS}
 
     def _write_replica_params(self, r: int, p: Params) -> None:
         for s, sp in enumerate(p.species):
@@ -402,7 +402,7 @@ class Simulation:
         out = {name: self._state[name].to_numpy() for name in _STATE_FIELDS + _ANATOMY_FIELDS}
         out["step_count"] = np.asarray(self.step_count, dtype=np.int64)
         out["initial_energy"] = np.asarray(self._initial_energy, dtype=np.float64)
-        out["shape"] = np.asarray([self.R, self.N, self.nbr_cap], dtype=np.int64)
+        out["shape"] = np.asarray([self.R, self.N, self.nl.nbr_cap], dtype=np.int64)
         return out
 
     def load_state(self, state: dict) -> None:
@@ -412,9 +412,9 @@ class Simulation:
         if missing:
             raise ConfigError(f"state lacks {', '.join(missing)}")
         shape = tuple(int(s) for s in np.asarray(state["shape"]))
-        if shape != (self.R, self.N, self.nbr_cap):
+        if shape != (self.R, self.N, self.nl.nbr_cap):
             raise ConfigError(f"state is for (R, N, slots) = {shape}, this simulation has "
-                              f"{(self.R, self.N, self.nbr_cap)}")
+                              f"{(self.R, self.N, self.nl.nbr_cap)}")
         for name in _STATE_FIELDS:
             field = self._state[name]
             field.from_numpy(np.asarray(state[name]).astype(field.to_numpy().dtype, copy=False))
@@ -469,15 +469,6 @@ class Simulation:
             out[r] += 0.5 * self.k_wall * sum(np.sum(wl**2) for wl in walls)
         return out
 
-    # ---- shared by the stages -------------------------------------------------------------------
-    @ti.func
-    def _min_image(self, dr):
-        return self.nl.min_image(dr)
-
-    @ti.func
-    def _flag(self, r, code, i, value):
-        self.guards.flag(r, code, i, value)
-
     # ---- one step --------------------------------------------------------------------------------
     @ti.func
     def _pair(self, r, i, j):
@@ -492,7 +483,7 @@ class Simulation:
         nu = self.rp_nu[r][0]
         if ti.static(self.nu_mean):
             nu = 0.5 * (nu_i + self.rp_mu[r, self.species[r, j]][1])
-        dr = self._min_image(xi - self.x[r, j])
+        dr = self.nl.min_image(xi - self.x[r, j])
         return contact_force(dr, vi - self.v[r, j], wzi + self.w[r, j][2],
                              self.d, self.radius, self.k, self.rp_gamma[r][0], self.m_bar, nu)
 
@@ -512,7 +503,7 @@ class Simulation:
                 torque += res[2]
                 books += 0.5 * ti.Vector([res[3], res[4]])
                 if res[5] > self.max_overlap:
-                    self._flag(r, _guards.OVERLAP, i, res[5])
+                    self.guards.flag(r, _guards.OVERLAP, i, res[5])
         self.f[r, i] = force
         self.tz[r, i] = torque
         return books
@@ -544,7 +535,7 @@ class Simulation:
                 self.tz[r, j] = self.tz[r, j] + res[2]
                 books += ti.Vector([res[3], res[4]])
                 if res[5] > self.max_overlap:
-                    self._flag(r, _guards.OVERLAP, i, res[5])
+                    self.guards.flag(r, _guards.OVERLAP, i, res[5])
             self.f[r, i] = fi
             self.tz[r, i] = tzi
         return books
@@ -569,7 +560,7 @@ class Simulation:
                 torque += res[2]
                 p_wall += res[3] + res[4]
                 if res[5] > self.max_overlap:
-                    self._flag(r, _guards.OVERLAP, i, res[5])
+                    self.guards.flag(r, _guards.OVERLAP, i, res[5])
         return ti.Vector([force[0], force[1], torque, p_wall])
 
     @ti.func
@@ -608,7 +599,7 @@ class Simulation:
             code = _guards.OUTSIDE
             if not (ti.abs(v_end[0]) < 1e30 and ti.abs(v_end[1]) < 1e30 and ti.abs(x_new[0]) < 1e30):
                 code = _guards.NAN
-            self._flag(r, code, i, x_new[0])
+            self.guards.flag(r, code, i, x_new[0])
         if ti.static(self.absorbing):
             if x_new[0] > self.length - self.d:
                 # an absorbed sphere leaves the system with its kinetic energy
@@ -839,7 +830,7 @@ class Simulation:
             return
         k_mgd = self.params.stiffness * self.d / (self.mass * GRAVITY)
         msg = _guards.message(e, dt=self.dt, d=self.d, max_overlap=self.max_overlap, cell_cap=self.nl.cell_cap,
-                              nbr_cap=self.nbr_cap, collision_time=self.params.collision_time,
+                              nbr_cap=self.nl.nbr_cap, collision_time=self.params.collision_time,
                               stiffness=self.params.stiffness, k_mgd=k_mgd)
         raise SimulationError(msg, replica=e.replica, sphere=e.sphere, time=e.step * self.dt)
 

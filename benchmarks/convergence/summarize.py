@@ -152,10 +152,13 @@ def c1_point(folder: Path) -> dict:
         n_sph = active[0].sum(axis=-1).astype(float)  # (R,) active spheres per replica
         unit = m * GRAVITY * p.spheres.diameter
         out["ke_cycle"] = _mean_se(np.nanmean(ts["kinetic"][:, i0:i1 + 1], axis=1) / n_sph / unit)
-        p_in = (ts["work_drive"][:, i1] - ts["work_drive"][:, i0]) / (t[i1] - t[i0])
+        def rate(col):  # (R,) mean rate of a cumulative book over the window [W]
+            return (ts[col][:, i1] - ts[col][:, i0]) / (t[i1] - t[i0])
+
+        p_in = rate("work_drive")
         out["power_in"] = _mean_se(p_in / n_sph / unit)  # [m g d / s]
         for ch in ("normal", "tangential", "substrate", "walls"):
-            out[f"share_{ch}"] = _mean_se((ts[f"diss_{ch}"][:, i1] - ts[f"diss_{ch}"][:, i0]) / (t[i1] - t[i0]) / p_in)
+            out[f"share_{ch}"] = _mean_se(rate(f"diss_{ch}") / p_in)
     out["energy_residual"] = max(_energy_residual(run.series))
     return out
 

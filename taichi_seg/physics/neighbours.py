@@ -25,9 +25,16 @@ from . import guards as _guards
 STATE_FIELDS = ("nbr", "nbr_count", "x_ref", "need_rebuild")
 
 
-def check_box(width: float, periodic: bool, cutoff: float, source: str = "") -> None:
+def list_cutoff(diameter: float, skin: float) -> float:
+    """The Verlet list's reach (1 + skin) d [m], also the smallest cell width."""
+    return (1.0 + skin) * diameter
+
+
+def check_box(width: float, periodic: bool, diameter: float, skin: float, source: str = "") -> None:
     """The 3-cell check: a periodic box needs 3 cells across, else the 3 x 3 stencil would visit a
-    cell twice. Raises ConfigError; call it before allocating anything."""
+    cell twice. Raises ConfigError. The engine calls it before it allocates any field, so
+    :class:`Neighbours` itself does not check again."""
+    cutoff = list_cutoff(diameter, skin)
     if periodic and max(1, int(width / cutoff)) < 3:
         raise ConfigError(f"{source}: box.width must be at least 3 list cut-offs "
                           f"({3 * cutoff:.4g} m) with periodic transverse boundaries")
@@ -43,23 +50,23 @@ class Neighbours:
         length, width: the box [m]; periodic: transverse boundaries periodic (y wraps at ``width``).
         diameter: d [m]; skin: the list's extra reach [d]; cell_capacity, neighbour_capacity: slots.
         half_list: each pair once (j > i) rather than from both sides.
-        source: where the parameters came from (for the error message of a too-narrow box).
+
+    The box must pass :func:`check_box` (the engine checks it before allocating).
     """
 
     def __init__(self, x, active, guards, *, length: float, width: float, periodic: bool, diameter: float,
-                 skin: float, cell_capacity: int, neighbour_capacity: int, half_list: bool, source: str = ""):
+                 skin: float, cell_capacity: int, neighbour_capacity: int, half_list: bool):
         R, N = x.shape
         self.x, self.active, self.guards = x, active, guards
         self.R, self.N = R, N
         self.length, self.width, self.periodic = length, width, periodic
-        self.cutoff = (1.0 + skin) * diameter
+        self.cutoff = list_cutoff(diameter, skin)
         self.half_skin2 = (0.5 * skin * diameter) ** 2
         self.cell_cap = cell_capacity
         self.nbr_cap = neighbour_capacity
         self.half_list = half_list
         self.ncx = max(1, int(length / self.cutoff))
         self.ncy = max(1, int(width / self.cutoff))
-        check_box(width, periodic, self.cutoff, source)
         self.cell_w = length / self.ncx
         self.cell_h = width / self.ncy
         self.cell_count = ti.field(ti.i32, shape=(R, self.ncx, self.ncy))

@@ -415,6 +415,8 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
     _check_settings(out_dir, {"size": size, "arch": arch, "profile": profile,
                               "runs": {jid: kwargs for jid, _, _, kwargs, _ in jobs},
                               **({"scenarios": swaps} if swaps else {})})
+    # the jobs this call leaves out (--only); an earlier call's finished runs are still reused
+    left_out = {jid for jid, _, spec, _, _ in jobs if rows is not None and spec.key not in rows}
     made: dict[str, dict[str, Path]] = {label: {} for label, _ in sets}
     failures: dict[str, str] = {}
     states = {jid: job_state(folder) for jid, _, _, _, folder in jobs}
@@ -424,14 +426,13 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
     try:
         if speed is None and default_runner:
             log("reproduce: measuring this machine's speed (a few seconds, plus compiling)...")
-            speed = measure_speed([(spec, kw) for jid, _, spec, kw, _ in jobs if states[jid][0] != "reuse"
-                                   and (rows is None or spec.key in rows)]
+            speed = measure_speed([(spec, kw) for jid, _, spec, kw, _ in jobs
+                                   if states[jid][0] != "reuse" and jid not in left_out]
                                   or [(jobs[0][2], jobs[0][3])], arch=arch)
         if speed is not None:
             for jid, _, spec, kwargs, _ in jobs:
                 state, _, frac = states[jid]
-                left_out = rows is not None and spec.key not in rows
-                estimates[jid] = 0.0 if state in ("reuse", "failed") or left_out else \
+                estimates[jid] = 0.0 if state in ("reuse", "failed") or jid in left_out else \
                     speed.setup + (1.0 - frac) * (speed.seconds(planned_work(spec, kwargs)) - speed.setup)
     except Exception as exc:  # noqa: BLE001 - a failed estimate must not stop the study
         log(f"reproduce: no time estimate ({type(exc).__name__}: {exc})")
@@ -444,7 +445,7 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
     if speed is not None:
         total = schedule_seconds([e for e in estimates.values() if e], n_workers)
         work = sum(planned_work(spec, kw).sphere_steps for jid, _, spec, kw, _ in jobs
-                   if states[jid][0] in ("new", "resume") and (rows is None or spec.key in rows))
+                   if states[jid][0] in ("new", "resume") and jid not in left_out)
         log(f"reproduce: estimated wall time {_minutes(total)} (~{_clock_at(total)}) for {work:.3g} sphere-steps "
             f"on {n_workers} worker{'s' if n_workers > 1 else ''}, from this machine's speed now "
             f"({speed.describe()}; measured in {speed.calibration_seconds:.0f} s)")
@@ -475,7 +476,7 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
         state, reason, _ = states[jid]
         if state == "reuse":
             finish(jid, label, spec, folder, folder, None, 0.0, "reused")
-        elif rows is not None and spec.key not in rows:
+        elif jid in left_out:
             skipped[jid] = "not run in this call (--only): run it with the same --out to add it"
         elif state == "failed":
             finish(jid, label, spec, folder, None, reason, 0.0, "failed")
