@@ -103,13 +103,20 @@ def test_analyze_c1_run_mixing(tmp_path):
     assert late["mixing_index_mean"] == pytest.approx(1.0, abs=0.1)
     idx = np.array(mix["mixing_index"][0])
     assert idx[0] < 0.1 and np.all(np.diff(idx[:6]) > -0.1)
-    for name in ("fig_c1_panels.png", "fig_c1_panels.pdf", "fig_mixing_index.png"):
+    for name in ("fig_c1_panels.png", "fig_c1_panels.pdf", "fig_mixing_index.png", "fig_c1_structure.png"):
         assert (folder / name).exists()
     # structure (analysis/structure.py): the synthetic pack is a lattice whose colours are swapped,
     # so its order stays while the colours mix
     st = data["structure"]
     assert np.shape(st["psi6_local"]) == np.shape(st["msd_light"]) == (1, len(st["times"]))
     assert np.nanmin(st["psi6_local"]) > 0.8
+    # the spheres stay where they are: every bond kept, no displacement; the interface profile
+    # (dark left, light right at t = 0) flattens to 0.5 as the colours are swapped
+    assert np.allclose(st["bonds_kept"], 1.0) and np.allclose(st["msd_relative_light"], 0.0)
+    prof = np.asarray(st["light_fraction_x"])[0]
+    assert prof.shape == (len(st["times"]), len(st["profile_edges"]) - 1)
+    assert prof[0, 0] < 0.1 and prof[0, -1] > 0.9
+    assert np.all(np.abs(prof[-1] - 0.5) < 0.25)
 
 
 def test_panel_times_scale_for_short_runs():

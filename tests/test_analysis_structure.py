@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from taichi_seg.analysis.structure import msd, psi6, structure, structure_series
+from taichi_seg.analysis.structure import (bonds_kept, interface, light_fraction_x, msd, psi6, relative_msd, structure,
+                                           structure_series)
 
 D = 4.05e-3
 
@@ -71,3 +72,71 @@ def test_structure_series_shapes_and_a_melting_pack():
     assert s["psi6_local"].shape == (1, 2)
     assert s["psi6_local"][0, 0] == pytest.approx(1.0) and s["psi6_local"][0, 1] < 0.8
     assert s["msd_light"][0, 0] == 0.0 and s["msd_light"][0, 1] == pytest.approx(2 * 0.09, rel=0.15)
+
+
+def test_relative_msd_removes_the_pack_moving_as_one():
+    pos = _triangular()
+    spc = np.arange(len(pos)) % 2
+    shifted = pos + np.array([3 * D, -2 * D])                      # the whole pack slides 3.6 d
+    assert msd(pos, shifted, spc, D) == pytest.approx((13.0, 13.0))
+    assert relative_msd(pos, shifted, spc, D) == pytest.approx((0.0, 0.0), abs=1e-20)
+    # one light sphere moves 2 d on its own: the shift it adds to the mean is removed, its own move stays
+    moved = shifted.copy()
+    moved[0] += np.array([2 * D, 0.0])
+    light, dark = relative_msd(pos, moved, spc, D)
+    n_light = int((spc == 0).sum())
+    assert light == pytest.approx(4.0 / n_light, rel=0.01) and dark < 1e-4
+
+
+def test_bonds_kept_is_one_for_a_rigid_move_and_drops_when_neighbours_change():
+    pos = _triangular()
+    rot = np.deg2rad(20)
+    turned = (pos - pos.mean(0)) @ np.array([[np.cos(rot), -np.sin(rot)], [np.sin(rot), np.cos(rot)]]).T
+    assert bonds_kept(pos, turned + 5 * D, D) == 1.0                 # a rigid motion keeps every bond
+    shuffled = pos[np.random.default_rng(3).permutation(len(pos))]   # every sphere on another's site
+    assert bonds_kept(pos, shuffled, D) < 0.05
+    # spheres inactive in the second snapshot leave their bonds out of the count
+    active1 = np.ones(len(pos), bool)
+    active1[: len(pos) // 2] = False
+    half = pos.copy()
+    half[: len(pos) // 2] = pos[np.random.default_rng(4).permutation(len(pos) // 2)]
+    assert bonds_kept(pos, half, D, active1=active1) == 1.0
+
+
+def test_structure_series_reports_relative_msd_and_bonds_kept():
+    pos = _triangular()
+    frames = np.stack([pos, pos + np.array([4 * D, 0.0])])[:, None]
+    snaps = {"time": np.array([0.0, 1.0]), "position": frames,
+             "species": np.tile((np.arange(len(pos)) % 2)[None, None], (2, 1, 1))}
+    s = structure_series(snaps, D)
+    assert s["msd_light"][0, 1] == pytest.approx(16.0)
+    assert s["msd_relative_light"][0, 1] == pytest.approx(0.0, abs=1e-12)
+    assert s["bonds_kept"][0, 0] == 1.0 and s["bonds_kept"][0, 1] == 1.0
+
+
+def test_light_fraction_x_is_the_interface_profile():
+    pos = _triangular(40, 10)
+    length = pos[:, 0].max() + 2 * D
+    spc = (pos[:, 0] > length / 2).astype(int)           # light (0) left, dark (1) right
+    prof = light_fraction_x(pos, spc, length, n_bins=8)
+    assert np.allclose(prof[:4], 1.0) and np.allclose(prof[4:], 0.0)
+    mixed = light_fraction_x(pos, np.arange(len(pos)) % 2, length, n_bins=8)
+    assert np.all(np.abs(mixed - 0.5) < 0.1)
+    active = pos[:, 0] > length / 4                    # the first two slabs left empty
+    assert np.isnan(light_fraction_x(pos, spc, length, n_bins=8, active=active)[:2]).all()
+
+
+def test_interface_width_recovers_an_error_function_step():
+    from scipy.special import erf
+
+    length = 70 * D
+    edges = np.linspace(0, length, 17)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    for sigma in (3.0, 8.0):                            # [d]
+        prof = 0.5 * (1 + erf((mid - 0.55 * length) / (np.sqrt(2) * sigma * D)))
+        x0, width = interface(prof, edges, D)
+        assert x0 == pytest.approx(0.55 * length, rel=1e-3) and width == pytest.approx(sigma, rel=1e-3)
+        x0, width = interface(1 - prof, edges, D)      # light on the left: the same width
+        assert width == pytest.approx(sigma, rel=1e-3)
+    assert interface(np.full(16, 0.5), edges, D)[1] > 70    # flat (mixed): wider than the plate
+    assert np.isnan(interface(np.r_[0.0, 1.0, np.full(14, np.nan)], edges, D)[1])

@@ -73,8 +73,8 @@ def _c1_lines(an: dict, rel: str, base: Path) -> list[str]:
     st = an.get("structure") or {}
     lines = _figures(base, rel) + [
              "| t [s] | replica | P(n) chi2 p | shuffle p | mixing index | psi6 local | psi6 global | defects "
-             "| MSD light / dark [d²] |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| MSD light / dark [d²] | relative MSD light / dark [d²] | bonds kept | interface width [d] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     times = list(st.get("times", []))
     for panel in mix.get("panels", []):
         i = panel["snapshot"]
@@ -89,9 +89,13 @@ def _c1_lines(an: dict, rel: str, base: Path) -> list[str]:
             lines.append(f"| {panel['time']:.4g} | {k} | {_fmt(r.get('p_value'))} | "
                          f"{_fmt((r.get('shuffle') or {}).get('p_value'))} | {_fmt(r.get('mixing_index'), '.2f')} | "
                          f"{_fmt(s('psi6_local'), '.2f')} | {_fmt(s('psi6_global'), '.2f')} | "
-                         f"{_fmt(s('defect_fraction'), '.3f')} | {_fmt(s('msd_light'))} / {_fmt(s('msd_dark'))} |")
+                         f"{_fmt(s('defect_fraction'), '.3f')} | {_fmt(s('msd_light'))} / {_fmt(s('msd_dark'))} | "
+                         f"{_fmt(s('msd_relative_light'))} / {_fmt(s('msd_relative_dark'))} | "
+                         f"{_fmt(s('bonds_kept'), '.3f')} | {_fmt(s('interface_width'), '.3g')} |")
     lines += ["", "psi6: bond-orientational order (1: a perfect triangular lattice); defects: spheres without "
-              "six neighbours; MSD from t = 0 (analysis/structure.py).", ""]
+              "six neighbours; MSD from t = 0, relative: the pack's mean shift removed; bonds kept: the share "
+              "of the t = 0 neighbour pairs still neighbours; interface width: sigma of an erf fitted to the light "
+              "fraction along x (mixed: the plate's length or more) (analysis/structure.py).", ""]
     return lines
 
 

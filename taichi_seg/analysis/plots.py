@@ -165,6 +165,77 @@ def plot_mixing_index(time, index, ax=None, label=None):
     return ax
 
 
+def plot_c1_structure(struct: dict, fig=None):
+    """How a C1 pack mixes, from :func:`taichi_seg.analysis.structure.structure_series`'s dict: the
+    light fraction along x at up to six snapshot times (replica mean), psi6, the bonds kept, the relative MSD
+    per species, the interface width and the defect fraction against time. Returns the (2, 3) Axes."""
+    if fig is None:
+        fig, axes = new_figure(12.0, 6.0, nrows=2, ncols=3)
+    else:
+        axes = fig.subplots(2, 3)
+    t = np.asarray(struct["times"], float)
+
+    def band(ax, key, label, colour=None, fmt="o-"):
+        v = np.atleast_2d(np.asarray(struct[key], float))
+        mean = np.nanmean(v, axis=0)
+        std = np.nanstd(v, axis=0, ddof=1) if v.shape[0] > 1 else None
+        ax.errorbar(t, mean, yerr=std, fmt=fmt, ms=3, capsize=2, label=label, color=colour)
+
+    ax = axes[0, 0]
+    if "light_fraction_x" in struct:
+        edges = np.asarray(struct["profile_edges"], float)
+        mid = 0.5 * (edges[1:] + edges[:-1]) * 100.0
+        prof = np.nanmean(np.asarray(struct["light_fraction_x"], float), axis=0)
+        shown = np.unique(np.linspace(0, len(t) - 1, min(len(t), 6)).round().astype(int))   # <= 6 curves
+        for colour, i in zip(_colours("viridis", len(shown)), shown):
+            ax.plot(mid, prof[i], "-", color=colour, label=f"{t[i]:.0f} s")
+        ax.axhline(0.5, color="tab:red", ls="--", lw=1)
+        ax.set_xlabel("x [cm]")
+        ax.set_ylabel("light fraction")
+        ax.legend(fontsize=7, frameon=False, ncol=2)
+    ax = axes[0, 1]
+    band(ax, "psi6_local", r"local $|\psi_6|$")
+    band(ax, "psi6_global", r"global $|\langle\psi_6\rangle|$", fmt="s--")
+    ax.set_ylim(0, 1.05)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("bond-orientational order")
+    ax.legend(fontsize=8, frameon=False)
+    ax = axes[1, 0]
+    band(ax, "bonds_kept", "neighbour pairs of t = 0 kept")
+    ax.set_ylim(0, 1.05)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("bonds kept")
+    ax.legend(fontsize=8, frameon=False)
+    ax = axes[1, 1]
+    band(ax, "msd_relative_light", "light", CURVE_COLOURS[0])
+    band(ax, "msd_relative_dark", "dark", CURVE_COLOURS[1], fmt="s-")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(r"relative MSD [$d^2$]")
+    ax.legend(fontsize=8, frameon=False)
+    ax = axes[0, 2]
+    if "interface_width" in struct:
+        band(ax, "interface_width", "erf fit to the profile")
+        ax.set_ylim(bottom=0)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(r"interface width $\sigma$ [$d$]")
+        ax.legend(fontsize=8, frameon=False)
+    ax = axes[1, 2]
+    band(ax, "defect_fraction", "not six-coordinated")
+    ax.set_ylim(bottom=0)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("defect fraction")
+    ax.legend(fontsize=8, frameon=False)
+    return axes
+
+
+def _colours(name: str, n: int) -> list:
+    """``n`` colours evenly spaced along a matplotlib colormap."""
+    from matplotlib import colormaps
+
+    cmap = colormaps[name]
+    return [cmap(x) for x in np.linspace(0.1, 0.9, max(n, 1))]
+
+
 # ---- C2: escape curves ------------------------------------------------------------------------
 def _pm(value, err, fmt=".3g") -> str:
     if err is None or not np.isfinite(err) or err <= 0:

@@ -338,8 +338,8 @@ def analyze_mixing(run: RunData, k: int = 6, n_perm: int = SHUFFLE_PERMUTATIONS,
     return out, panels
 
 
-def _mixing_figures(run: RunData, out: dict, panels, formats) -> list[str]:
-    from .plots import new_figure, plot_c1_panels, plot_mixing_index, save_figure
+def _mixing_figures(run: RunData, out: dict, panels, formats, struct: dict | None = None) -> list[str]:
+    from .plots import new_figure, plot_c1_panels, plot_c1_structure, plot_mixing_index, save_figure
 
     written = []
     if panels:
@@ -349,6 +349,9 @@ def _mixing_figures(run: RunData, out: dict, panels, formats) -> list[str]:
         fig, ax = new_figure(5.0, 3.2)
         plot_mixing_index(out["times"], out["mixing_index"], ax=ax)
         written += save_figure(fig, run.path / "fig_mixing_index", formats)
+    if struct is not None and len(struct.get("times", [])) > 1:
+        axes = plot_c1_structure(struct)
+        written += save_figure(axes[0, 0].figure, run.path / "fig_c1_structure", formats)
     return [p.name for p in written]
 
 
@@ -388,7 +391,7 @@ def analyze_run(run_dir, k: int = 6, figures: bool = True, formats=("png", "pdf"
 
             result["structure"] = structure_series(snaps, run.diameter, box=run.box)
         if figures:
-            result["figures"] += _mixing_figures(run, mixing, panels, formats)
+            result["figures"] += _mixing_figures(run, mixing, panels, formats, result.get("structure"))
     result = _jsonable(result)
     atomic_write_text(run.path / ANALYSIS, json.dumps(result, indent=1, allow_nan=False))
     return result

@@ -11,7 +11,16 @@ These numbers say how crystalline a snapshot is and how far each species has mov
   ``psi6_local`` is the mean of ``|psi6_j|``; ``psi6_global`` is ``|mean psi6_j|`` (one orientation
   for the whole pack: low in a polycrystal even when every grain is perfect).
 - **defect fraction**: the share of spheres with a coordination other than 6.
-- **msd**: mean squared displacement per species between two snapshots [d^2], spheres active in both.
+- **msd**: mean squared displacement per species between two snapshots [d^2], spheres active in both;
+  **relative msd** the same after removing the replica's mean displacement (the whole pack moving as
+  one, which mixes nothing).
+- **bonds kept**: the share of the first snapshot's neighbour pairs (closer than its cutoff) that are
+  still closer than that distance later. A crystal that only vibrates keeps ~all of them; a sphere
+  changes neighbours, and colours mix, only where bonds break.
+- **light fraction along x**: the share of light spheres in slabs across the plate (C1 starts with
+  dark on the left, light on the right, so this is the interface's profile; 0.5 everywhere is mixed),
+  and the **interface width**: sigma of an error function fitted to that profile [d] (a flat profile,
+  mixed, gives a width of the plate's length or more).
 
 Only "centre" spheres (further than ``margin`` from every side of the box) enter psi6 and the
 defect fraction: the walls cut the neighbour shell.
@@ -114,28 +123,111 @@ def structure(position: np.ndarray, diameter: float, box=None, cutoff="auto",
                      mean_coordination=float(coord[centre].mean()), n_centres=int(centre.sum()))
 
 
+def _both(species, active0, active1) -> np.ndarray:
+    ok = np.asarray(species).astype(int) >= 0
+    for a in (active0, active1):
+        if a is not None:
+            ok &= np.asarray(a, bool)
+    return ok
+
+
 def msd(position0: np.ndarray, position1: np.ndarray, species: np.ndarray, diameter: float,
         active0=None, active1=None) -> tuple[float, float]:
     """Mean squared displacement [d^2] of (light, dark) spheres between two snapshots of one replica
     (plate frame; C1 has walls on every side, so no unwrapping). nan for a species with no sphere."""
     x0, x1 = np.asarray(position0, float), np.asarray(position1, float)
     spc = np.asarray(species).astype(int)
-    ok = spc >= 0
-    if active0 is not None:
-        ok &= np.asarray(active0, bool)
-    if active1 is not None:
-        ok &= np.asarray(active1, bool)
+    ok = _both(spc, active0, active1)
     d2 = ((x1 - x0) ** 2).sum(axis=1) / diameter**2
     return tuple(float(d2[ok & (spc == s)].mean()) if np.any(ok & (spc == s)) else float("nan") for s in (0, 1))
 
 
+def relative_msd(position0: np.ndarray, position1: np.ndarray, species: np.ndarray, diameter: float,
+                 active0=None, active1=None) -> tuple[float, float]:
+    """:func:`msd` of (light, dark) after removing the mean displacement of every sphere active in
+    both snapshots (the pack's collective shift) [d^2]."""
+    x0, x1 = np.asarray(position0, float), np.asarray(position1, float)
+    ok = _both(species, active0, active1)
+    if not ok.any():
+        return float("nan"), float("nan")
+    shift = (x1[ok] - x0[ok]).mean(axis=0)
+    return msd(x0 + shift, x1, species, diameter, active0, active1)
+
+
+def bonds_kept(position0: np.ndarray, position1: np.ndarray, diameter: float, cutoff="auto",
+               species=None, active0=None, active1=None) -> float:
+    """Share of the neighbour pairs of ``position0`` (closer than its cutoff, :func:`neighbour_cutoff`)
+    still closer than the same distance in ``position1``; spheres active in both only. nan: no pair."""
+    x0, x1 = np.asarray(position0, float), np.asarray(position1, float)
+    ok = _both(np.zeros(len(x0), int) if species is None else species, active0, active1)
+    x0, x1 = x0[ok], x1[ok]
+    if len(x0) < 2:
+        return float("nan")
+    tree = cKDTree(x0)
+    rc = neighbour_cutoff(x0, cutoff, diameter, tree)
+    pairs = tree.query_pairs(rc, output_type="ndarray")
+    if not len(pairs):
+        return float("nan")
+    d1 = np.linalg.norm(x1[pairs[:, 0]] - x1[pairs[:, 1]], axis=1)
+    return float(np.mean(d1 < rc))
+
+
+def light_fraction_x(position: np.ndarray, species: np.ndarray, length: float, n_bins: int = 16,
+                     active=None) -> np.ndarray:
+    """Share of light (species 0) spheres in ``n_bins`` slabs 0 <= x < ``length``; nan where a slab is
+    empty."""
+    x = np.asarray(position, float)[:, 0]
+    spc = np.asarray(species).astype(int)
+    ok = _both(spc, active, None)
+    k = np.clip((x[ok] / length * n_bins).astype(int), 0, n_bins - 1)
+    total = np.bincount(k, minlength=n_bins).astype(float)
+    light = np.bincount(k[spc[ok] == 0], minlength=n_bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, light / total, np.nan)
+
+
+def interface(profile: np.ndarray, edges: np.ndarray, diameter: float) -> tuple[float, float]:
+    """(position [m], width sigma [d]) of the step in a light-fraction profile: the least-squares
+    ``0.5 (1 + erf((x - x0) / (sqrt(2) sigma)))``, mirrored when light is on the left. sigma is
+    bounded by 10 plate lengths (a flat profile); (nan, nan) when fewer than 3 slabs hold spheres."""
+    from scipy.optimize import curve_fit
+    from scipy.special import erf
+
+    prof, edges = np.asarray(profile, float), np.asarray(edges, float)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    ok = np.isfinite(prof)
+    if ok.sum() < 3:
+        return float("nan"), float("nan")
+    x, y = mid[ok], prof[ok]
+    half = x < 0.5 * (edges[0] + edges[-1])
+    if half.any() and (~half).any() and y[half].mean() > y[~half].mean():
+        y = 1.0 - y                                    # light on the left: fit the mirrored step
+    length = edges[-1] - edges[0]
+
+    def step(xx, x0, sigma):
+        return 0.5 * (1.0 + erf((xx - x0) / (np.sqrt(2.0) * sigma)))
+
+    try:
+        (x0, sigma), _ = curve_fit(step, x, y, p0=(0.5 * (edges[0] + edges[-1]), 0.05 * length),
+                                   bounds=([edges[0], 1e-3 * diameter], [edges[-1], 10.0 * length]))
+    except (RuntimeError, ValueError):
+        return float("nan"), float("nan")
+    return float(x0), float(sigma / diameter)
+
+
+PROFILE_BINS = 16  #: slabs of the light-fraction profile in structure_series
+
+
 def structure_series(snaps: dict, diameter: float, box=None, cutoff="auto") -> dict:
-    """psi6, defects and per-species MSD (from the first snapshot) for every snapshot and replica
-    of a run's snapshots.npz arrays. Arrays are (R, T); entries a replica cannot give are nan."""
+    """psi6, defects, per-species MSD (plain and relative) and the bonds kept, each from the first
+    snapshot, for every snapshot and replica of a run's snapshots.npz arrays. Arrays are (R, T);
+    entries a replica cannot give are nan. With ``box``, also ``light_fraction_x`` (R, T, bins) over
+    ``profile_edges`` [m], and the fitted ``interface_position`` [m] and ``interface_width`` [d]."""
     pos, spc = snaps["position"], snaps["species"]
     active = snaps.get("active")
     n_t, n_rep = pos.shape[:2]
-    keys = ("psi6_local", "psi6_global", "defect_fraction", "mean_coordination", "msd_light", "msd_dark")
+    keys = ("psi6_local", "psi6_global", "defect_fraction", "mean_coordination", "msd_light", "msd_dark",
+            "msd_relative_light", "msd_relative_dark", "bonds_kept")
     out = {k: np.full((n_rep, n_t), np.nan) for k in keys}
     for r in range(n_rep):
         for i in range(n_t):
@@ -146,12 +238,24 @@ def structure_series(snaps: dict, diameter: float, box=None, cutoff="auto") -> d
                 continue
             for k in keys[:4]:
                 out[k][r, i] = getattr(st, k)
-            out["msd_light"][r, i], out["msd_dark"][r, i] = msd(
-                pos[0, r], pos[i, r], spc[0, r], diameter,
-                None if active is None else active[0, r], None if active is None else active[i, r])
+            a0, a1 = (None, None) if active is None else (active[0, r], active[i, r])
+            out["msd_light"][r, i], out["msd_dark"][r, i] = msd(pos[0, r], pos[i, r], spc[0, r], diameter, a0, a1)
+            out["msd_relative_light"][r, i], out["msd_relative_dark"][r, i] = relative_msd(
+                pos[0, r], pos[i, r], spc[0, r], diameter, a0, a1)
+            out["bonds_kept"][r, i] = bonds_kept(pos[0, r], pos[i, r], diameter, cutoff, spc[0, r], a0, a1)
+    if box is not None:
+        out["light_fraction_x"] = np.array([[light_fraction_x(pos[i, r], spc[i, r], float(box[0]), PROFILE_BINS,
+                                                               None if active is None else active[i, r])
+                                             for i in range(n_t)] for r in range(n_rep)])
+        out["profile_edges"] = np.linspace(0.0, float(box[0]), PROFILE_BINS + 1)
+        fits = [[interface(out["light_fraction_x"][r, i], out["profile_edges"], diameter) for i in range(n_t)]
+                for r in range(n_rep)]
+        out["interface_position"] = np.array([[f[0] for f in row] for row in fits])
+        out["interface_width"] = np.array([[f[1] for f in row] for row in fits])
     out["times"] = np.asarray(snaps["time"], float)
     out["cutoff"] = cutoff
     return out
 
 
-__all__ = ["AUTO_CUTOFF", "Structure", "msd", "neighbour_cutoff", "psi6", "structure", "structure_series"]
+__all__ = ["AUTO_CUTOFF", "PROFILE_BINS", "Structure", "bonds_kept", "interface", "light_fraction_x", "msd",
+           "neighbour_cutoff", "psi6", "relative_msd", "structure", "structure_series"]
