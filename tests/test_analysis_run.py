@@ -233,6 +233,12 @@ def test_gallery_walks_through_the_papers_figures_with_small_files(tmp_path):
         assert z["position"].dtype == np.float32 and len(z["time"]) == 3
     for link in re.findall(r"\]\(([^)]+\.png)\)", text):
         assert (g / link).exists(), link
+    assert "NOTES.md" not in text
+    # a hand-written NOTES.md in the gallery is carried at the end and survives a regeneration
+    (g / "NOTES.md").write_text("### Why C1 mixes slowly\n\nblock motion.\n")
+    for _ in range(2):
+        text = write_gallery(rep, g).read_text()
+        assert text.count("### Why C1 mixes slowly") == 1 and text.index("block motion") < text.index("## Files")
 
 
 def test_report_says_where_we_differ(tmp_path):
