@@ -117,6 +117,8 @@ def test_analyze_c1_run_mixing(tmp_path):
     assert prof.shape == (len(st["times"]), len(st["profile_edges"]) - 1)
     assert prof[0, 0] < 0.1 and prof[0, -1] > 0.9
     assert np.all(np.abs(prof[-1] - 0.5) < 0.25)
+    assert st["interface_state"][0][0] == "sharp" and st["interface_state"][0][-1] == "flat"
+    assert st["interface_width"][0][-1] is None                  # no width once mixed (nan -> null)
 
 
 def test_panel_times_scale_for_short_runs():

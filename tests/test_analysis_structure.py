@@ -103,15 +103,21 @@ def test_bonds_kept_is_one_for_a_rigid_move_and_drops_when_neighbours_change():
     assert bonds_kept(pos, half, D, active1=active1) == 1.0
 
 
-def test_structure_series_reports_relative_msd_and_bonds_kept():
+def test_structure_series_reports_relative_msd_bonds_kept_and_the_interface():
     pos = _triangular()
-    frames = np.stack([pos, pos + np.array([4 * D, 0.0])])[:, None]
-    snaps = {"time": np.array([0.0, 1.0]), "position": frames,
-             "species": np.tile((np.arange(len(pos)) % 2)[None, None], (2, 1, 1))}
-    s = structure_series(snaps, D)
+    box = (pos[:, 0].max() + 2 * D, pos[:, 1].max() + 2 * D)
+    spc = (pos[:, 0] > box[0] / 2 + 0.01 * D).astype(int)   # light (0) left, dark right
+    shuffled = pos[np.random.default_rng(7).permutation(len(pos))]
+    frames = np.stack([pos, pos + np.array([4 * D, 0.0]), shuffled])[:, None]
+    snaps = {"time": np.array([0.0, 1.0, 2.0]), "position": frames, "species": np.tile(spc[None, None], (3, 1, 1)),
+             "active": np.ones((3, 1, len(pos)), bool)}
+    s = structure_series(snaps, D, box=box)
     assert s["msd_light"][0, 1] == pytest.approx(16.0)
     assert s["msd_relative_light"][0, 1] == pytest.approx(0.0, abs=1e-12)
-    assert s["bonds_kept"][0, 0] == 1.0 and s["bonds_kept"][0, 1] == 1.0
+    assert s["bonds_kept"][0, 1] == 1.0 and s["bonds_kept"][0, 2] < 0.05
+    assert s["interface_state"][0][0] == "sharp" and s["interface_position"][0, 0] == pytest.approx(box[0] / 2, abs=D)
+    assert s["interface_state"][0][2] == "flat"            # every sphere on a random site: mixed
+    assert s["light_fraction_x"].shape == (1, 3, len(s["profile_edges"]) - 1)
 
 
 def test_light_fraction_x_is_the_interface_profile():
@@ -126,17 +132,46 @@ def test_light_fraction_x_is_the_interface_profile():
     assert np.isnan(light_fraction_x(pos, spc, length, n_bins=8, active=active)[:2]).all()
 
 
-def test_interface_width_recovers_an_error_function_step():
-    from scipy.special import erf
+def test_interface_width_recovers_a_smoothed_step_and_says_when_there_is_none():
+    from taichi_seg.analysis.structure import _slab_step
 
     length = 70 * D
-    edges = np.linspace(0, length, 17)
-    mid = 0.5 * (edges[1:] + edges[:-1])
-    for sigma in (3.0, 8.0):                            # [d]
-        prof = 0.5 * (1 + erf((mid - 0.55 * length) / (np.sqrt(2) * sigma * D)))
-        x0, width = interface(prof, edges, D)
-        assert x0 == pytest.approx(0.55 * length, rel=1e-3) and width == pytest.approx(sigma, rel=1e-3)
-        x0, width = interface(1 - prof, edges, D)      # light on the left: the same width
-        assert width == pytest.approx(sigma, rel=1e-3)
-    assert interface(np.full(16, 0.5), edges, D)[1] > 70    # flat (mixed): wider than the plate
-    assert np.isnan(interface(np.r_[0.0, 1.0, np.full(14, np.nan)], edges, D)[1])
+    edges = np.linspace(0, length, 17)                 # 16 slabs of 4.4 d
+    x = edges / D
+    rng = np.random.default_rng(5)
+    for sigma in (2.0, 8.0, 20.0):                     # [d]
+        prof = _slab_step(x, 0.55 * 70, sigma)
+        x0, width, state = interface(prof, edges, D)
+        assert state == "fit" and width == pytest.approx(sigma, rel=1e-3) and x0 == pytest.approx(0.55 * length)
+        assert interface(1 - prof, edges, D)[1] == pytest.approx(sigma, rel=1e-3)   # light on the left
+        noisy = np.clip(prof + rng.normal(0, 0.03, 16), 0, 1)
+        assert interface(noisy, edges, D)[1] == pytest.approx(sigma, rel=0.3)
+    # a segregated start: the step inside one slab (30 % light there) is sharp, its place still known
+    x0, width, state = interface(np.r_[np.zeros(7), 0.3, np.ones(8)], edges, D)
+    assert state == "sharp" and np.isnan(width) and x0 == pytest.approx(edges[7] + 0.7 * (edges[8] - edges[7]))
+    # mixed: 0.5 with the noise of ~120 spheres per slab, never a width
+    assert {interface(0.5 + rng.normal(0, 0.045, 16), edges, D)[2] for _ in range(20)} == {"flat"}
+    assert interface(_slab_step(x, 35.0, 60.0), edges, D)[2] == "flat"   # wider than half the plate
+    assert interface(np.zeros(16), edges, D)[2] == "none"                # one colour only
+    assert interface(np.r_[0.0, 1.0, np.full(14, np.nan)], edges, D)[2] == "none"
+
+
+def test_masks_leave_out_empty_slots_and_inactive_spheres():
+    pos = _triangular()
+    spc = np.arange(len(pos)) % 2
+    spc[:10] = -1                                      # empty slots
+    moved = pos + np.array([D, 0.0])
+    moved[:10] += 50 * D                               # where an empty slot is does not matter
+    assert msd(pos, moved, spc, D) == pytest.approx((1.0, 1.0))
+    assert relative_msd(pos, moved, spc, D) == pytest.approx((0.0, 0.0), abs=1e-20)
+    shuffled = pos.copy()
+    shuffled[:10] = pos[np.random.default_rng(6).permutation(10)]
+    assert bonds_kept(pos, shuffled, D, species=spc) == 1.0 and bonds_kept(pos, shuffled, D) < 1.0
+    active0 = spc >= 0
+    assert bonds_kept(pos, shuffled, D, active0=active0) == 1.0
+    length = pos[:, 0].max() + 2 * D
+    prof = light_fraction_x(pos, spc, length, 4)
+    assert np.all(np.abs(prof - 0.5) < 0.05)
+    spc2 = spc.copy()
+    spc2[spc2 == 0] = -1                               # no light sphere left: light fraction 0 where spheres are
+    assert np.allclose(light_fraction_x(pos, spc2, length, 4), 0.0)

@@ -12,6 +12,7 @@ import pytest
 
 from taichi_seg.sweep.reproduce import (PLANS, Speed, _minutes, job_state, measure_speed, planned_work,
                                       reproduce, schedule_seconds)
+from taichi_seg.analysis.run import ANALYSIS_VERSION
 from taichi_seg.errors import TaichiSegError
 from test_analysis_run import fake_runner
 
@@ -75,6 +76,17 @@ def test_rerun_with_the_same_out_reuses_finished_runs(tmp_path):
     assert calls == []                                   # nothing ran again
     assert sum("reused" in line for line in lines if line.startswith("reproduce: [")) == len(PLANS["tiny"])
     assert "| quantity | paper |" in report.read_text()
+    # a reused run whose analysis.json has an older layout is analysed again; a current one is not
+    old = next((tmp_path / "rep" / "paper").glob("*/analysis.json"))
+    current = [p for p in (tmp_path / "rep" / "paper").glob("*/analysis.json") if p != old][0]
+    stale = json.loads(old.read_text())
+    stale["analysis_version"] = 1
+    old.write_text(json.dumps(stale))
+    before = current.stat().st_mtime_ns
+    reproduce(tmp_path / "rep", size="tiny", runner=fake_runner(True, calls), speed=SPEED, log=lambda m: None,
+              formats=("png",))
+    assert json.loads(old.read_text())["analysis_version"] == ANALYSIS_VERSION
+    assert current.stat().st_mtime_ns == before and calls == []
 
 
 def test_rerun_with_other_settings_is_refused(tmp_path):

@@ -84,6 +84,13 @@ def _c1_lines(an: dict, rel: str, base: Path) -> list[str]:
         for r in panel["replicas"]:
             k = r["replica"]
 
+            def width(k, i):
+                try:
+                    state = st["interface_state"][k][i]
+                except (KeyError, IndexError, TypeError):
+                    return "n/a"
+                return _fmt(s("interface_width"), ".3g") if state == "fit" else state
+
             def s(key):
                 try:
                     return st[key][k][i] if times else None
@@ -94,11 +101,12 @@ def _c1_lines(an: dict, rel: str, base: Path) -> list[str]:
                          f"{_fmt(s('psi6_local'), '.2f')} | {_fmt(s('psi6_global'), '.2f')} | "
                          f"{_fmt(s('defect_fraction'), '.3f')} | {_fmt(s('msd_light'))} / {_fmt(s('msd_dark'))} | "
                          f"{_fmt(s('msd_relative_light'))} / {_fmt(s('msd_relative_dark'))} | "
-                         f"{_fmt(s('bonds_kept'), '.3f')} | {_fmt(s('interface_width'), '.3g')} |")
+                         f"{_fmt(s('bonds_kept'), '.3f')} | {width(k, i)} |")
     lines += ["", "psi6: bond-orientational order (1: a perfect triangular lattice); defects: spheres without "
               "six neighbours; MSD from t = 0, relative: the pack's mean shift removed; bonds kept: the share "
-              "of the t = 0 neighbour pairs still neighbours; interface width: sigma of an erf fitted to the light "
-              "fraction along x (mixed: the plate's length or more) (analysis/structure.py).", ""]
+              "of the t = 0 neighbour pairs still neighbours; interface width: sigma of a smoothed step fitted to the "
+              "light fraction along x, \"sharp\" when under a quarter slab, \"flat\" when no step is left "
+              "(analysis/structure.py).", ""]
     return lines
 
 

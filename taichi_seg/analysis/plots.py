@@ -176,16 +176,14 @@ def plot_c1_structure(struct: dict, fig=None):
     t = np.asarray(struct["times"], float)
 
     def band(ax, key, label, colour=None, fmt="o-"):
-        v = np.atleast_2d(np.asarray(struct[key], float))
-        mean = np.nanmean(v, axis=0)
-        std = np.nanstd(v, axis=0, ddof=1) if v.shape[0] > 1 else None
+        mean, std = replica_mean_std(struct[key])
         ax.errorbar(t, mean, yerr=std, fmt=fmt, ms=3, capsize=2, label=label, color=colour)
 
     ax = axes[0, 0]
     if "light_fraction_x" in struct:
         edges = np.asarray(struct["profile_edges"], float)
         mid = 0.5 * (edges[1:] + edges[:-1]) * 100.0
-        prof = np.nanmean(np.asarray(struct["light_fraction_x"], float), axis=0)
+        prof = replica_mean_std(struct["light_fraction_x"])[0]
         shown = np.unique(np.linspace(0, len(t) - 1, min(len(t), 6)).round().astype(int))   # <= 6 curves
         for colour, i in zip(_colours("viridis", len(shown)), shown):
             ax.plot(mid, prof[i], "-", color=colour, label=f"{t[i]:.0f} s")
@@ -226,6 +224,21 @@ def plot_c1_structure(struct: dict, fig=None):
     ax.set_ylabel("defect fraction")
     ax.legend(fontsize=8, frameon=False)
     return axes
+
+
+def replica_mean_std(values) -> tuple[np.ndarray, np.ndarray | None]:
+    """Mean and sample std over replicas (axis 0) of an (R, T) array, ignoring nan, without warnings:
+    nan where no replica has a value; std None for one replica, nan where fewer than two have one."""
+    v = np.atleast_2d(np.asarray(values, float))
+    ok = np.isfinite(v)
+    n = ok.sum(axis=0)
+    total = np.where(ok, v, 0.0).sum(axis=0)
+    mean = np.where(n > 0, total / np.maximum(n, 1), np.nan)
+    if v.shape[0] < 2:
+        return mean, None
+    dev = np.where(ok, v - mean, 0.0)
+    std = np.where(n > 1, np.sqrt((dev ** 2).sum(axis=0) / np.maximum(n - 1, 1)), np.nan)
+    return mean, std
 
 
 def _colours(name: str, n: int) -> list:

@@ -29,8 +29,8 @@ from ..runfolder import ANALYSIS, SNAPSHOTS, RunFolder, atomic_write_text
 from .escape import PAPER, fit_curvature, fit_ensemble, fit_escape_shared
 from .neighbours import NeighbourStats
 
-#: Version of the layout of analysis.json.
-ANALYSIS_VERSION = 1
+#: Version of the layout of analysis.json (2: C1's relative MSD, bonds kept and interface profile).
+ANALYSIS_VERSION = 2
 #: Times of the EPL's C1 panels [s] (Fig. 2: 1, 6, 16 min).
 C1_PANEL_TIMES = (60.0, 360.0, 960.0)
 #: Permutations of the colour-shuffle test at each panel.
@@ -353,6 +353,14 @@ def _mixing_figures(run: RunData, out: dict, panels, formats, struct: dict | Non
         axes = plot_c1_structure(struct)
         written += save_figure(axes[0, 0].figure, run.path / "fig_c1_structure", formats)
     return [p.name for p in written]
+
+
+def analysis_is_current(run_dir) -> bool:
+    """Whether ``run_dir`` holds an analysis.json written by this :data:`ANALYSIS_VERSION`."""
+    try:
+        return json.loads((Path(run_dir) / ANALYSIS).read_text()).get("analysis_version") == ANALYSIS_VERSION
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 # ---- entry point --------------------------------------------------------------------------------

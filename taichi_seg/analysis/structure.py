@@ -12,15 +12,15 @@ These numbers say how crystalline a snapshot is and how far each species has mov
   for the whole pack: low in a polycrystal even when every grain is perfect).
 - **defect fraction**: the share of spheres with a coordination other than 6.
 - **msd**: mean squared displacement per species between two snapshots [d^2], spheres active in both;
-  **relative msd** the same after removing the replica's mean displacement (the whole pack moving as
-  one, which mixes nothing).
+  **relative msd** the same after removing the replica's mean translation (the whole pack shifting,
+  which mixes nothing; a rotation or a block moving on its own still counts).
 - **bonds kept**: the share of the first snapshot's neighbour pairs (closer than its cutoff) that are
   still closer than that distance later. A crystal that only vibrates keeps ~all of them; a sphere
   changes neighbours, and colours mix, only where bonds break.
 - **light fraction along x**: the share of light spheres in slabs across the plate (C1 starts with
   dark on the left, light on the right, so this is the interface's profile; 0.5 everywhere is mixed),
-  and the **interface width**: sigma of an error function fitted to that profile [d] (a flat profile,
-  mixed, gives a width of the plate's length or more).
+  and the **interface width**: sigma [d] of a Gaussian-smoothed step fitted to that profile, with a
+  state saying when there is no width to give (a step sharper than a quarter slab, or no step left).
 
 Only "centre" spheres (further than ``margin`` from every side of the box) enter psi6 and the
 defect fraction: the walls cut the neighbour shell.
@@ -186,33 +186,70 @@ def light_fraction_x(position: np.ndarray, species: np.ndarray, length: float, n
         return np.where(total > 0, light / total, np.nan)
 
 
-def interface(profile: np.ndarray, edges: np.ndarray, diameter: float) -> tuple[float, float]:
-    """(position [m], width sigma [d]) of the step in a light-fraction profile: the least-squares
-    ``0.5 (1 + erf((x - x0) / (sqrt(2) sigma)))``, mirrored when light is on the left. sigma is
-    bounded by 10 plate lengths (a flat profile); (nan, nan) when fewer than 3 slabs hold spheres."""
-    from scipy.optimize import curve_fit
-    from scipy.special import erf
+#: What :func:`interface` found: a fitted width, a step sharper than a quarter slab, no step left
+#: (a profile flat within the plate's width: mixed), or no answer (too few slabs, one colour only).
+INTERFACE_STATES = ("fit", "sharp", "flat", "none")
 
+
+def _slab_step(edges: np.ndarray, x0, sigma):
+    """Slab averages of the unit step ``Phi((x - x0) / sigma)`` over the slabs ``edges``; x0 and
+    sigma broadcast (the antiderivative of Phi(u) is u Phi(u) + phi(u))."""
+    from scipy.special import ndtr
+
+    def g(x):
+        u = (x - x0) / sigma
+        return sigma * (u * ndtr(u) + np.exp(-0.5 * u * u) / np.sqrt(2.0 * np.pi))
+
+    return (g(edges[1:]) - g(edges[:-1])) / np.diff(edges)
+
+
+def interface(profile: np.ndarray, edges: np.ndarray, diameter: float) -> tuple[float, float, str]:
+    """(position [m], width sigma [d], state) of the step in a light-fraction profile.
+
+    The model is a Gaussian-smoothed step averaged over each slab, ``mean over the slab of
+    Phi((x - x0) / sigma)``, mirrored when light is on the left; least squares over a grid of (x0,
+    sigma), then refined. sigma is reported only when the state is "fit": "sharp" when the best sigma
+    is under a quarter slab (unresolved, as at a segregated start), "flat" when the profile's range is
+    under 0.3 or the best sigma over half the plate (no step left: mixed), "none" with fewer than 3
+    slabs holding spheres or one colour only (both nan then)."""
     prof, edges = np.asarray(profile, float), np.asarray(edges, float)
-    mid = 0.5 * (edges[1:] + edges[:-1])
+    nan = float("nan")
     ok = np.isfinite(prof)
     if ok.sum() < 3:
-        return float("nan"), float("nan")
-    x, y = mid[ok], prof[ok]
-    half = x < 0.5 * (edges[0] + edges[-1])
-    if half.any() and (~half).any() and y[half].mean() > y[~half].mean():
-        y = 1.0 - y                                    # light on the left: fit the mirrored step
-    length = edges[-1] - edges[0]
-
-    def step(xx, x0, sigma):
-        return 0.5 * (1.0 + erf((xx - x0) / (np.sqrt(2.0) * sigma)))
-
+        return nan, nan, "none"
+    y = prof[ok]
+    if not 0.02 < y.mean() < 0.98:
+        return nan, nan, "none"
+    x = (edges - edges[0]) / diameter                   # [d] from the left side
+    length, slab = x[-1], x[-1] / len(prof)
+    mid = 0.5 * (x[1:] + x[:-1])[ok]
+    left = mid < 0.5 * length
+    mirrored = left.any() and (~left).any() and y[left].mean() > y[~left].mean()
+    if mirrored:
+        y = 1.0 - y                                      # light on the left: fit the mirrored step
+    if np.ptp(y) < 0.3:
+        return nan, nan, "flat"
+    x0_grid = np.linspace(0.0, length, 401)[:, None, None]
+    s_grid = np.geomspace(0.05 * slab, length, 120)[None, :, None]
+    model = _slab_step(x, x0_grid, s_grid)                               # (x0, sigma, slabs)
+    sse = ((model[..., ok] - y) ** 2).sum(axis=-1)
+    a, b = np.unravel_index(np.argmin(sse), sse.shape)
+    x0, sigma = float(x0_grid[a, 0, 0]), float(s_grid[0, b, 0])
     try:
-        (x0, sigma), _ = curve_fit(step, x, y, p0=(0.5 * (edges[0] + edges[-1]), 0.05 * length),
-                                   bounds=([edges[0], 1e-3 * diameter], [edges[-1], 10.0 * length]))
-    except (RuntimeError, ValueError):
-        return float("nan"), float("nan")
-    return float(x0), float(sigma / diameter)
+        from scipy.optimize import least_squares
+
+        res = least_squares(lambda p: _slab_step(x, p[0], p[1])[ok] - y, (x0, sigma),
+                            bounds=([0.0, 0.05 * slab], [length, length]), max_nfev=200)
+        if res.success and 0.5 * (res.fun ** 2).sum() <= 0.5 * sse[a, b] + 1e-15:
+            x0, sigma = float(res.x[0]), float(res.x[1])
+    except (ValueError, RuntimeError):
+        pass                                              # keep the grid's best
+    position = edges[0] + x0 * diameter
+    if sigma < 0.25 * slab:
+        return position, nan, "sharp"
+    if sigma > 0.5 * length:
+        return nan, nan, "flat"
+    return position, sigma, "fit"
 
 
 PROFILE_BINS = 16  #: slabs of the light-fraction profile in structure_series
@@ -222,7 +259,8 @@ def structure_series(snaps: dict, diameter: float, box=None, cutoff="auto") -> d
     """psi6, defects, per-species MSD (plain and relative) and the bonds kept, each from the first
     snapshot, for every snapshot and replica of a run's snapshots.npz arrays. Arrays are (R, T);
     entries a replica cannot give are nan. With ``box``, also ``light_fraction_x`` (R, T, bins) over
-    ``profile_edges`` [m], and the fitted ``interface_position`` [m] and ``interface_width`` [d]."""
+    ``profile_edges`` [m], and the fitted ``interface_position`` [m], ``interface_width`` [d] and
+    ``interface_state`` (:data:`INTERFACE_STATES`; the width is nan unless "fit")."""
     pos, spc = snaps["position"], snaps["species"]
     active = snaps.get("active")
     n_t, n_rep = pos.shape[:2]
@@ -252,10 +290,11 @@ def structure_series(snaps: dict, diameter: float, box=None, cutoff="auto") -> d
                 for r in range(n_rep)]
         out["interface_position"] = np.array([[f[0] for f in row] for row in fits])
         out["interface_width"] = np.array([[f[1] for f in row] for row in fits])
+        out["interface_state"] = [[f[2] for f in row] for row in fits]
     out["times"] = np.asarray(snaps["time"], float)
     out["cutoff"] = cutoff
     return out
 
 
-__all__ = ["AUTO_CUTOFF", "PROFILE_BINS", "Structure", "bonds_kept", "interface", "light_fraction_x", "msd",
-           "neighbour_cutoff", "psi6", "relative_msd", "structure", "structure_series"]
+__all__ = ["AUTO_CUTOFF", "INTERFACE_STATES", "PROFILE_BINS", "Structure", "bonds_kept", "interface",
+           "light_fraction_x", "msd", "neighbour_cutoff", "psi6", "relative_msd", "structure", "structure_series"]

@@ -22,9 +22,9 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from ..errors import TaichiSegError
-from ..runfolder import ANALYSIS, MANIFEST
+from ..runfolder import MANIFEST
 from ..analysis.report import write_report
-from ..analysis.run import analyze_run
+from ..analysis.run import analysis_is_current, analyze_run
 from .executors import LocalExecutor
 
 @dataclass(frozen=True)
@@ -462,7 +462,7 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
             how = "failed"
         if path is not None:
             try:
-                if not (how == "reused" and (Path(path) / ANALYSIS).exists()):
+                if not (how == "reused" and analysis_is_current(path)):   # an older layout: analyse again
                     analyze_run(path, formats=formats)
                 made[label][spec.key] = Path(path)
             except TaichiSegError as exc:
