@@ -212,7 +212,7 @@ def plot_c1_structure(struct: dict, fig=None):
     ax.legend(fontsize=8, frameon=False)
     ax = axes[0, 2]
     if "interface_width" in struct:
-        band(ax, "interface_width", "erf fit to the profile")
+        band(ax, "interface_width", "smoothed step fitted to the profile")
         ax.set_ylim(bottom=0)
         ax.set_xlabel("t [s]")
         ax.set_ylabel(r"interface width $\sigma$ [$d$]")
