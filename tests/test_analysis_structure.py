@@ -118,6 +118,7 @@ def test_structure_series_reports_relative_msd_bonds_kept_and_the_interface():
     assert s["interface_state"][0][0] == "sharp" and s["interface_position"][0, 0] == pytest.approx(box[0] / 2, abs=D)
     assert s["interface_state"][0][2] == "flat"            # every sphere on a random site: mixed
     assert s["light_fraction_x"].shape == (1, 3, len(s["profile_edges"]) - 1)
+    assert s["interface_levels"].shape == (1, 3, 2) and s["interface_levels"][0, 0] == pytest.approx((1.0, 0.0))
 
 
 def test_light_fraction_x_is_the_interface_profile():
@@ -132,28 +133,40 @@ def test_light_fraction_x_is_the_interface_profile():
     assert np.isnan(light_fraction_x(pos, spc, length, n_bins=8, active=active)[:2]).all()
 
 
-def test_interface_width_recovers_a_smoothed_step_and_says_when_there_is_none():
+def test_interface_recovers_a_smoothed_step_its_levels_and_says_when_there_is_none():
     from taichi_seg.analysis.structure import _slab_step
 
     length = 70 * D
     edges = np.linspace(0, length, 17)                 # 16 slabs of 4.4 d
     x = edges / D
     rng = np.random.default_rng(5)
-    for sigma in (2.0, 8.0, 20.0):                     # [d]
+    for sigma in (3.0, 8.0, 20.0):                     # [d]
         prof = _slab_step(x, 0.55 * 70, sigma)
-        x0, width, state = interface(prof, edges, D)
-        assert state == "fit" and width == pytest.approx(sigma, rel=1e-3) and x0 == pytest.approx(0.55 * length)
-        assert interface(1 - prof, edges, D)[1] == pytest.approx(sigma, rel=1e-3)   # light on the left
-        noisy = np.clip(prof + rng.normal(0, 0.03, 16), 0, 1)
-        assert interface(noisy, edges, D)[1] == pytest.approx(sigma, rel=0.3)
+        f = interface(prof, edges, D)
+        assert f.state == "fit" and f.width == pytest.approx(sigma, rel=1e-3)
+        assert f.position == pytest.approx(0.55 * length, rel=1e-4)
+        assert (f.left, f.right) == pytest.approx((0.0, 1.0), abs=1e-4)
+        g = interface(1 - prof, edges, D)                # light on the left
+        assert g.width == pytest.approx(sigma, rel=1e-3) and (g.left, g.right) == pytest.approx((1.0, 0.0), abs=1e-4)
+        if sigma > 4.4:                                # wider than a slab: resolved through the noise too
+            noisy = np.clip(prof + rng.normal(0, 0.03, 16), 0, 1)
+            assert interface(noisy, edges, D).width == pytest.approx(sigma, rel=0.3)
+    # a sharp step between levels 0.15 and 0.85 (the other colour spread into each half): the width
+    # stays that of the step, the levels say how far the colours have spread
+    f = interface(0.15 + 0.7 * _slab_step(x, 40.0, 3.0), edges, D)
+    assert f.state == "fit" and f.width == pytest.approx(3.0, rel=1e-3)
+    assert (f.left, f.right) == pytest.approx((0.15, 0.85), abs=1e-4)
     # a segregated start: the step inside one slab (30 % light there) is sharp, its place still known
-    x0, width, state = interface(np.r_[np.zeros(7), 0.3, np.ones(8)], edges, D)
-    assert state == "sharp" and np.isnan(width) and x0 == pytest.approx(edges[7] + 0.7 * (edges[8] - edges[7]))
+    f = interface(np.r_[np.zeros(7), 0.3, np.ones(8)], edges, D)
+    assert f.state == "sharp" and np.isnan(f.width)
+    assert f.position == pytest.approx(edges[7] + 0.7 * (edges[8] - edges[7]))
+    assert interface(_slab_step(x, 40.0, 1.5), edges, D).state == "sharp"     # under half a slab
     # mixed: 0.5 with the noise of ~120 spheres per slab, never a width
-    assert {interface(0.5 + rng.normal(0, 0.045, 16), edges, D)[2] for _ in range(20)} == {"flat"}
-    assert interface(_slab_step(x, 35.0, 60.0), edges, D)[2] == "flat"   # wider than half the plate
-    assert interface(np.zeros(16), edges, D)[2] == "none"                # one colour only
-    assert interface(np.r_[0.0, 1.0, np.full(14, np.nan)], edges, D)[2] == "none"
+    assert {interface(0.5 + rng.normal(0, 0.045, 16), edges, D).state for _ in range(20)} == {"flat"}
+    assert interface(np.r_[0.9, np.full(15, 0.5)], edges, D).state == "flat"   # one odd slab at a side
+    assert interface(_slab_step(x, 35.0, 60.0), edges, D).state == "flat"      # wider than half the plate
+    assert interface(np.zeros(16), edges, D).state == "none"                   # one colour only
+    assert interface(np.r_[0.0, 1.0, np.full(14, np.nan)], edges, D).state == "none"
 
 
 def test_masks_leave_out_empty_slots_and_inactive_spheres():

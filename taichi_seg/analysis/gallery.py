@@ -76,7 +76,8 @@ def _c1_lines(an: dict, rel: str, base: Path) -> list[str]:
     st = an.get("structure") or {}
     lines = _figures(base, rel) + [
              "| t [s] | replica | P(n) chi2 p | shuffle p | mixing index | psi6 local | psi6 global | defects "
-             "| MSD light / dark [d²] | relative MSD light / dark [d²] | bonds kept | interface width [d] |",
+             "| MSD light / dark [d²] | relative MSD light / dark [d²] | bonds kept "
+             "| interface width [d] (light fraction far left / right) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     times = list(st.get("times", []))
     for panel in mix.get("panels", []):
@@ -89,7 +90,11 @@ def _c1_lines(an: dict, rel: str, base: Path) -> list[str]:
                     state = st["interface_state"][k][i]
                 except (KeyError, IndexError, TypeError):
                     return "n/a"
-                return _fmt(s("interface_width"), ".3g") if state == "fit" else state
+                text = _fmt(s("interface_width"), ".3g") if state == "fit" else state
+                levels = s("interface_levels")
+                if levels is not None and all(v is not None for v in levels):
+                    text += f" ({_fmt(levels[0], '.2f')} / {_fmt(levels[1], '.2f')})"
+                return text
 
             def s(key):
                 try:
@@ -105,8 +110,8 @@ def _c1_lines(an: dict, rel: str, base: Path) -> list[str]:
     lines += ["", "psi6: bond-orientational order (1: a perfect triangular lattice); defects: spheres without "
               "six neighbours; MSD from t = 0, relative: the pack's mean shift removed; bonds kept: the share "
               "of the t = 0 neighbour pairs still neighbours; interface width: sigma of a smoothed step fitted to the "
-              "light fraction along x, \"sharp\" when under a quarter slab, \"flat\" when no step is left "
-              "(analysis/structure.py).", ""]
+              "light fraction along x, \"sharp\" when under half a slab, \"flat\" when no step is left, and "
+              "the step's levels, the light fraction far on either side (analysis/structure.py).", ""]
     return lines
 
 

@@ -212,11 +212,21 @@ def plot_c1_structure(struct: dict, fig=None):
     ax.legend(fontsize=8, frameon=False)
     ax = axes[0, 2]
     if "interface_width" in struct:
-        band(ax, "interface_width", "smoothed step fitted to the profile")
+        band(ax, "interface_width", r"width $\sigma$ (left axis)")
         ax.set_ylim(bottom=0)
         ax.set_xlabel("t [s]")
         ax.set_ylabel(r"interface width $\sigma$ [$d$]")
-        ax.legend(fontsize=8, frameon=False)
+        if "interface_levels" in struct:     # the other colour deep in each half (right axis)
+            lev = np.asarray(struct["interface_levels"], float)
+            twin = ax.twinx()
+            for vals, label, colour, fmt in ((lev[..., 0], "far left: light share", CURVE_COLOURS[0], "s:"),
+                                             (1.0 - lev[..., 1], "far right: dark share", CURVE_COLOURS[1], "^:")):
+                mean, std = replica_mean_std(vals)
+                twin.errorbar(t, mean, yerr=std, fmt=fmt, ms=3, capsize=2, label=label, color=colour)
+            twin.set_ylim(0, 0.6)
+            twin.set_ylabel("other colour beyond the step")
+            twin.legend(fontsize=7, frameon=False, loc="upper right")
+        ax.legend(fontsize=8, frameon=False, loc="upper left")
     ax = axes[1, 2]
     band(ax, "defect_fraction", "not six-coordinated")
     ax.set_ylim(bottom=0)

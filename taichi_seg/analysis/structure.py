@@ -19,8 +19,9 @@ These numbers say how crystalline a snapshot is and how far each species has mov
   changes neighbours, and colours mix, only where bonds break.
 - **light fraction along x**: the share of light spheres in slabs across the plate (C1 starts with
   dark on the left, light on the right, so this is the interface's profile; 0.5 everywhere is mixed),
-  and the **interface width**: sigma [d] of a Gaussian-smoothed step fitted to that profile, with a
-  state saying when there is no width to give (a step sharper than a quarter slab, or no step left).
+  and the **interface**: a Gaussian-smoothed step between two free levels fitted to that profile,
+  its width sigma [d] with a state saying when there is no width to give (a step sharper than half
+  a slab, or no step left), and the levels (the other colour spread deep into each half).
 
 Only "centre" spheres (further than ``margin`` from every side of the box) enter psi6 and the
 defect fraction: the walls cut the neighbour shell.
@@ -29,6 +30,7 @@ defect fraction: the walls cut the neighbour shell.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -203,53 +205,71 @@ def _slab_step(edges: np.ndarray, x0, sigma):
     return (g(edges[1:]) - g(edges[:-1])) / np.diff(edges)
 
 
-def interface(profile: np.ndarray, edges: np.ndarray, diameter: float) -> tuple[float, float, str]:
-    """(position [m], width sigma [d], state) of the step in a light-fraction profile.
+class Interface(NamedTuple):
+    """The step in a light-fraction profile (:func:`interface`)."""
 
-    The model is a Gaussian-smoothed step averaged over each slab, ``mean over the slab of
-    Phi((x - x0) / sigma)``, mirrored when light is on the left; least squares over a grid of (x0,
-    sigma), then refined. sigma is reported only when the state is "fit": "sharp" when the best sigma
-    is under a quarter slab (unresolved, as at a segregated start), "flat" when the profile's range is
-    under 0.3 or the best sigma over half the plate (no step left: mixed), "none" with fewer than 3
-    slabs holding spheres or one colour only (both nan then)."""
+    position: float   #: [m] where the step is half-way between its levels (nan when "flat" / "none")
+    width: float      #: sigma [d] of the smoothed step (nan unless the state is "fit")
+    state: str        #: one of :data:`INTERFACE_STATES`
+    left: float       #: light fraction far left of the step (the fitted level; nan when "flat" / "none")
+    right: float      #: light fraction far right of the step
+
+
+def interface(profile: np.ndarray, edges: np.ndarray, diameter: float) -> Interface:
+    """The step in a light-fraction profile: its position, width and the levels on either side.
+
+    The model is a Gaussian-smoothed step between two levels, averaged over each slab:
+    ``left + (right - left) * (mean over the slab of Phi((x - x0) / sigma))``, levels in [0, 1];
+    least squares over a grid of (x0, sigma) with the levels solved exactly at each point, then
+    refined. A level away from 0 or 1 is the other colour spread deep into that half (which the width
+    does not see). The width is reported only when the state is "fit": "sharp" when sigma is under
+    half a slab (not resolved by slabs with counting noise; a segregated start); "flat" when the
+    levels differ by under 0.3, sigma is over half the plate, or fewer than 2 occupied slabs lie on
+    a side of the step (no step left: mixed); "none" with fewer than 4 slabs holding spheres or one
+    colour only."""
     prof, edges = np.asarray(profile, float), np.asarray(edges, float)
     nan = float("nan")
     ok = np.isfinite(prof)
-    if ok.sum() < 3:
-        return nan, nan, "none"
     y = prof[ok]
-    if not 0.02 < y.mean() < 0.98:
-        return nan, nan, "none"
+    if ok.sum() < 4 or not 0.02 < y.mean() < 0.98:
+        return Interface(nan, nan, "none", nan, nan)
     x = (edges - edges[0]) / diameter                   # [d] from the left side
     length, slab = x[-1], x[-1] / len(prof)
-    mid = 0.5 * (x[1:] + x[:-1])[ok]
-    left = mid < 0.5 * length
-    mirrored = left.any() and (~left).any() and y[left].mean() > y[~left].mean()
-    if mirrored:
-        y = 1.0 - y                                      # light on the left: fit the mirrored step
-    if np.ptp(y) < 0.3:
-        return nan, nan, "flat"
     x0_grid = np.linspace(0.0, length, 401)[:, None, None]
     s_grid = np.geomspace(0.05 * slab, length, 120)[None, :, None]
-    model = _slab_step(x, x0_grid, s_grid)                               # (x0, sigma, slabs)
-    sse = ((model[..., ok] - y) ** 2).sum(axis=-1)
-    a, b = np.unravel_index(np.argmin(sse), sse.shape)
-    x0, sigma = float(x0_grid[a, 0, 0]), float(s_grid[0, b, 0])
+    u = _slab_step(x, x0_grid, s_grid)[..., ok]                          # (x0, sigma, slabs)
+    v = 1.0 - u
+    s11, s12, s22 = (v * v).sum(-1), (v * u).sum(-1), (u * u).sum(-1)
+    r1, r2 = (v * y).sum(-1), (u * y).sum(-1)
+    det = s11 * s22 - s12 * s12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lo = np.clip((r1 * s22 - r2 * s12) / det, 0.0, 1.0)
+        hi = np.clip((s11 * r2 - s12 * r1) / det, 0.0, 1.0)
+    sse = ((lo[..., None] * v + hi[..., None] * u - y) ** 2).sum(-1)
+    sse = np.where(np.abs(det) > 1e-9 * np.maximum(s11 * s22, 1e-300), sse, np.inf)
+    ia, ib = np.unravel_index(np.argmin(sse), sse.shape)
+    best = np.array([x0_grid[ia, 0, 0], s_grid[0, ib, 0], lo[ia, ib], hi[ia, ib]], float)
     try:
         from scipy.optimize import least_squares
 
-        res = least_squares(lambda p: _slab_step(x, p[0], p[1])[ok] - y, (x0, sigma),
-                            bounds=([0.0, 0.05 * slab], [length, length]), max_nfev=200)
-        if res.success and 0.5 * (res.fun ** 2).sum() <= 0.5 * sse[a, b] + 1e-15:
-            x0, sigma = float(res.x[0]), float(res.x[1])
+        def resid(p):
+            w = _slab_step(x, p[0], p[1])[ok]
+            return p[2] + (p[3] - p[2]) * w - y
+
+        res = least_squares(resid, best, bounds=([0.0, 0.05 * slab, 0.0, 0.0], [length, length, 1.0, 1.0]),
+                            max_nfev=400)
+        if res.success and (res.fun ** 2).sum() <= sse[ia, ib] + 1e-15:
+            best = res.x
     except (ValueError, RuntimeError):
         pass                                              # keep the grid's best
+    x0, sigma, left, right = (float(b) for b in best)
+    mid = 0.5 * (x[1:] + x[:-1])[ok]
+    if abs(right - left) < 0.3 or sigma > 0.5 * length or min((mid < x0).sum(), (mid > x0).sum()) < 2:
+        return Interface(nan, nan, "flat", nan, nan)
     position = edges[0] + x0 * diameter
-    if sigma < 0.25 * slab:
-        return position, nan, "sharp"
-    if sigma > 0.5 * length:
-        return nan, nan, "flat"
-    return position, sigma, "fit"
+    if sigma < 0.5 * slab:                                # under the slab noise's resolution
+        return Interface(position, nan, "sharp", left, right)
+    return Interface(position, sigma, "fit", left, right)
 
 
 PROFILE_BINS = 16  #: slabs of the light-fraction profile in structure_series
@@ -259,8 +279,9 @@ def structure_series(snaps: dict, diameter: float, box=None, cutoff="auto") -> d
     """psi6, defects, per-species MSD (plain and relative) and the bonds kept, each from the first
     snapshot, for every snapshot and replica of a run's snapshots.npz arrays. Arrays are (R, T);
     entries a replica cannot give are nan. With ``box``, also ``light_fraction_x`` (R, T, bins) over
-    ``profile_edges`` [m], and the fitted ``interface_position`` [m], ``interface_width`` [d] and
-    ``interface_state`` (:data:`INTERFACE_STATES`; the width is nan unless "fit")."""
+    ``profile_edges`` [m], and the fitted ``interface_position`` [m], ``interface_width`` [d],
+    ``interface_state`` (:data:`INTERFACE_STATES`; the width is nan unless "fit") and
+    ``interface_levels`` (R, T, 2): the light fraction far left and far right of the step."""
     pos, spc = snaps["position"], snaps["species"]
     active = snaps.get("active")
     n_t, n_rep = pos.shape[:2]
@@ -288,13 +309,14 @@ def structure_series(snaps: dict, diameter: float, box=None, cutoff="auto") -> d
         out["profile_edges"] = np.linspace(0.0, float(box[0]), PROFILE_BINS + 1)
         fits = [[interface(out["light_fraction_x"][r, i], out["profile_edges"], diameter) for i in range(n_t)]
                 for r in range(n_rep)]
-        out["interface_position"] = np.array([[f[0] for f in row] for row in fits])
-        out["interface_width"] = np.array([[f[1] for f in row] for row in fits])
-        out["interface_state"] = [[f[2] for f in row] for row in fits]
+        out["interface_position"] = np.array([[f.position for f in row] for row in fits])
+        out["interface_width"] = np.array([[f.width for f in row] for row in fits])
+        out["interface_state"] = [[f.state for f in row] for row in fits]
+        out["interface_levels"] = np.array([[(f.left, f.right) for f in row] for row in fits])
     out["times"] = np.asarray(snaps["time"], float)
     out["cutoff"] = cutoff
     return out
 
 
-__all__ = ["AUTO_CUTOFF", "INTERFACE_STATES", "PROFILE_BINS", "Structure", "bonds_kept", "interface",
+__all__ = ["AUTO_CUTOFF", "INTERFACE_STATES", "PROFILE_BINS", "Interface", "Structure", "bonds_kept", "interface",
            "light_fraction_x", "msd", "neighbour_cutoff", "psi6", "relative_msd", "structure", "structure_series"]
