@@ -29,8 +29,9 @@ from ..runfolder import ANALYSIS, SNAPSHOTS, RunFolder, atomic_write_text
 from .escape import PAPER, fit_curvature, fit_ensemble, fit_escape_shared
 from .neighbours import NeighbourStats
 
-#: Version of the layout of analysis.json (2: C1's relative MSD, bonds kept and interface profile).
-ANALYSIS_VERSION = 2
+#: Version of the layout of analysis.json (2: C1's relative MSD, bonds kept and interface profile;
+#: 3: the interface's levels).
+ANALYSIS_VERSION = 3
 #: Times of the EPL's C1 panels [s] (Fig. 2: 1, 6, 16 min).
 C1_PANEL_TIMES = (60.0, 360.0, 960.0)
 #: Permutations of the colour-shuffle test at each panel.
