@@ -27,6 +27,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from ..runfolder import jsonable
+
 #: MODEL.md section 13: regimes of escape.
 REGIMES = ("thermal", "ceiling", "undetermined")
 #: fewest light crossings for which kappa is judged at all
@@ -79,25 +81,13 @@ class EscapeAnatomy:
 
     def to_dict(self) -> dict:
         """Plain JSON-able dict (nan as None)."""
-        return _clean(asdict(self))
+        return jsonable(asdict(self))
 
     def plot(self, hist, bin_width: float, ax=None):
         """Reach distributions of both species (survival function, log scale); returns the axes."""
         from .plots import plot_reach
 
         return plot_reach(hist, bin_width, self, ax=ax)
-
-
-def _clean(x):
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, (float, np.floating)):
-        return None if not math.isfinite(float(x)) else float(x)
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
 
 
 def climb_ratio(params) -> float:

@@ -19,13 +19,12 @@ written as null).
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..runfolder import ANALYSIS, SNAPSHOTS, RunFolder, atomic_write_text
+from ..runfolder import ANALYSIS, SNAPSHOTS, RunFolder, atomic_write_text, jsonable
 from .escape import PAPER, fit_curvature, fit_ensemble, fit_escape_shared
 from .neighbours import NeighbourStats
 
@@ -115,24 +114,6 @@ def read_run(run_dir) -> RunData:
 
 
 # ---- helpers ------------------------------------------------------------------------------------
-def _jsonable(x):
-    """numpy -> plain Python, NaN/inf -> None (strict JSON)."""
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.bool_, bool)):
-        return bool(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        x = float(x)
-        return x if math.isfinite(x) else None
-    if isinstance(x, Path):
-        return str(x)
-    return x
 
 
 def _group_replicas(manifest: dict, n_rep: int) -> list[tuple[dict, list[int]]]:
@@ -401,6 +382,6 @@ def analyze_run(run_dir, k: int = 6, figures: bool = True, formats=("png", "pdf"
             result["structure"] = structure_series(snaps, run.diameter, box=run.box)
         if figures:
             result["figures"] += _mixing_figures(run, mixing, panels, formats, result.get("structure"))
-    result = _jsonable(result)
+    result = jsonable(result)
     atomic_write_text(run.path / ANALYSIS, json.dumps(result, indent=1, allow_nan=False))
     return result

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from taichi_seg.analysis.plots import new_figure, replica_mean_std, save_figure
+from taichi_seg.runfolder import jsonable
 
 KEYS = (("mixing index", "mixing_index", ".3f"), ("psi6 local", "psi6_local", ".2f"),
         ("psi6 global", "psi6_global", ".2f"), ("defects", "defect_fraction", ".3f"),
@@ -85,19 +86,6 @@ def _ms(v: np.ndarray, fmt: str) -> str:
     if len(v) == 1:
         return format(v[0], fmt)
     return format(v.mean(), fmt) + (f" ± {format(v.std(ddof=1), fmt)}" if len(v) > 1 else "")
-
-
-def _finite(obj):
-    """``obj`` with every nan / inf float as None (strict JSON)."""
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
 
 
 def _rate(t: np.ndarray, v: np.ndarray, t_from: float) -> float:
@@ -171,7 +159,7 @@ def main(argv=None) -> None:
                                  "rates": rate, "times": t.tolist(),
                                  "series": {k: np.asarray(v).tolist() for k, v in s.items()}}
     (out / "tables.md").write_text("\n".join(lines) + "\n")
-    (out / "summary.json").write_text(json.dumps(_finite(summary), indent=1, allow_nan=False))
+    (out / "summary.json").write_text(json.dumps(jsonable(summary), indent=1, allow_nan=False))
 
     fig, axes = new_figure(12.0, 6.0, nrows=2, ncols=3)
     panels = (("mixing_index", "mixing index"), ("interface_width", r"interface width $\sigma$ [$d$]"),
