@@ -71,6 +71,26 @@ def _figures(base: Path, rel: str) -> list[str]:
     return [f"![{p.stem[4:].replace('_', ' ')}]({rel}/{p.name})\n" for p in sorted((base / rel).glob("fig_*.png"))]
 
 
+def _at(st: dict, key: str, k: int, i: int):
+    """Replica ``k``, snapshot ``i`` of the structure series ``key`` (None when absent)."""
+    try:
+        return st[key][k][i] if st.get("times") else None
+    except (KeyError, IndexError, TypeError):
+        return None
+
+
+def _interface_text(st: dict, k: int, i: int) -> str:
+    """The interface's width (or its state when there is no width) and its two levels."""
+    state = _at(st, "interface_state", k, i)
+    if state is None:
+        return "n/a"
+    text = _fmt(_at(st, "interface_width", k, i), ".3g") if state == "fit" else state
+    levels = _at(st, "interface_levels", k, i)
+    if levels is not None and None not in levels:
+        text += f" ({_fmt(levels[0], '.2f')} / {_fmt(levels[1], '.2f')})"
+    return text
+
+
 def _c1_lines(an: dict, rel: str, base: Path) -> list[str]:
     mix = an.get("mixing") or {}
     st = an.get("structure") or {}
@@ -79,34 +99,19 @@ def _c1_lines(an: dict, rel: str, base: Path) -> list[str]:
              "| MSD light / dark [d²] | relative MSD light / dark [d²] | bonds kept "
              "| interface width [d] (light fraction far left / right) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    times = list(st.get("times", []))
     for panel in mix.get("panels", []):
         i = panel["snapshot"]
         for r in panel["replicas"]:
             k = r["replica"]
 
-            def width(k, i):
-                try:
-                    state = st["interface_state"][k][i]
-                except (KeyError, IndexError, TypeError):
-                    return "n/a"
-                text = _fmt(s("interface_width"), ".3g") if state == "fit" else state
-                levels = s("interface_levels")
-                if levels is not None and all(v is not None for v in levels):
-                    text += f" ({_fmt(levels[0], '.2f')} / {_fmt(levels[1], '.2f')})"
-                return text
-
             def s(key):
-                try:
-                    return st[key][k][i] if times else None
-                except (KeyError, IndexError, TypeError):
-                    return None
+                return _at(st, key, k, i)
             lines.append(f"| {panel['time']:.4g} | {k} | {_fmt(r.get('p_value'))} | "
                          f"{_fmt((r.get('shuffle') or {}).get('p_value'))} | {_fmt(r.get('mixing_index'), '.2f')} | "
                          f"{_fmt(s('psi6_local'), '.2f')} | {_fmt(s('psi6_global'), '.2f')} | "
                          f"{_fmt(s('defect_fraction'), '.3f')} | {_fmt(s('msd_light'))} / {_fmt(s('msd_dark'))} | "
                          f"{_fmt(s('msd_relative_light'))} / {_fmt(s('msd_relative_dark'))} | "
-                         f"{_fmt(s('bonds_kept'), '.3f')} | {width(k, i)} |")
+                         f"{_fmt(s('bonds_kept'), '.3f')} | {_interface_text(st, k, i)} |")
     lines += ["", "psi6: bond-orientational order (1: a perfect triangular lattice); defects: spheres without "
               "six neighbours; MSD from t = 0, relative: the pack's mean shift removed; bonds kept: the share "
               "of the t = 0 neighbour pairs still neighbours; interface width: sigma of a smoothed step fitted to the "

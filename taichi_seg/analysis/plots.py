@@ -176,7 +176,8 @@ def plot_c1_structure(struct: dict, fig=None):
     t = np.asarray(struct["times"], float)
 
     def band(ax, key, label, colour=None, fmt="o-"):
-        mean, std = replica_mean_std(struct[key])
+        """Replica mean ± std of ``struct[key]`` (or of the (R, T) array ``key``) against time."""
+        mean, std = replica_mean_std(struct[key] if isinstance(key, str) else key)
         ax.errorbar(t, mean, yerr=std, fmt=fmt, ms=3, capsize=2, label=label, color=colour)
 
     ax = axes[0, 0]
@@ -219,10 +220,8 @@ def plot_c1_structure(struct: dict, fig=None):
         if "interface_levels" in struct:     # the other colour deep in each half (right axis)
             lev = np.asarray(struct["interface_levels"], float)
             twin = ax.twinx()
-            for vals, label, colour, fmt in ((lev[..., 0], "far left: light share", CURVE_COLOURS[0], "s:"),
-                                             (1.0 - lev[..., 1], "far right: dark share", CURVE_COLOURS[1], "^:")):
-                mean, std = replica_mean_std(vals)
-                twin.errorbar(t, mean, yerr=std, fmt=fmt, ms=3, capsize=2, label=label, color=colour)
+            band(twin, lev[..., 0], "far left: light share", CURVE_COLOURS[0], "s:")
+            band(twin, 1.0 - lev[..., 1], "far right: dark share", CURVE_COLOURS[1], "^:")
             twin.set_ylim(0, 0.6)
             twin.set_ylabel("other colour beyond the step")
             twin.legend(fontsize=7, frameon=False, loc="upper right")

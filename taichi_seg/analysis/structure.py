@@ -188,7 +188,7 @@ def light_fraction_x(position: np.ndarray, species: np.ndarray, length: float, n
         return np.where(total > 0, light / total, np.nan)
 
 
-#: What :func:`interface` found: a fitted width, a step sharper than a quarter slab, no step left
+#: What :func:`interface` found: a fitted width, a step sharper than half a slab, no step left
 #: (a profile flat within the plate's width: mixed), or no answer (too few slabs, one colour only).
 INTERFACE_STATES = ("fit", "sharp", "flat", "none")
 

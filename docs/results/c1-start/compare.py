@@ -37,27 +37,25 @@ def _series(an: dict) -> tuple[np.ndarray, dict]:
         raise SystemExit(f"{an.get('run')}: analysis.json has no C1 structure (run `taichi-seg analyze` on it)")
     t = np.asarray(st["times"], float)
     out = {k: np.asarray(st[k], float) for _, k, _ in KEYS if k in st}
-    states = np.asarray(st.get("interface_state") or [], object)
     tm = np.asarray(mix["times"], float)
     idx = np.asarray(mix["mixing_index"], float)
     at = [np.flatnonzero(np.abs(tm - ti) < 1e-6) for ti in t]        # the same snapshot, no interpolation
     out["mixing_index"] = np.array([[row[a[0]] if len(a) else np.nan for a in at] for row in idx])
-    out["interface_state"] = states
+    out["interface_state"] = np.asarray(st.get("interface_state") or [], object)
     if st.get("interface_levels") is not None:
         lev = np.asarray(st["interface_levels"], float)        # (R, T, 2): light far left, far right
         out["light_far_left"], out["dark_far_right"] = lev[..., 0], 1.0 - lev[..., 1]
     return t, out
 
 
-def coherent_share(snapshots: Path, cells=(8, 3)) -> np.ndarray:
+def coherent_share(z: dict, cells=(8, 3)) -> np.ndarray:
     """(R, T) share of the relative MSD (from the first snapshot) carried by the mean displacement of
     the spheres that started in each of ``cells`` (nx, ny) blocks of the plate: 1 when every block
     moves as one, about n_blocks / N (24 / 2000 = 0.012) for independent random walks. It measures
     any displacement field smooth on the block scale (swirls, shear, blocks), not rigid blocks only.
-    Needs the run's snapshots.npz."""
-    z = np.load(snapshots)
+    ``z``: the arrays of the run's snapshots.npz."""
     pos, spc = z["position"], z["species"]
-    active = z["active"] if "active" in z.files else np.ones(spc.shape, bool)
+    active = z["active"] if "active" in z else np.ones(spc.shape, bool)
     n_t, n_rep = pos.shape[:2]
     out = np.full((n_rep, n_t), np.nan)
     for r in range(n_rep):
@@ -85,7 +83,7 @@ def _ms(v: np.ndarray, fmt: str) -> str:
         return "n/a"
     if len(v) == 1:
         return format(v[0], fmt)
-    return format(v.mean(), fmt) + (f" ± {format(v.std(ddof=1), fmt)}" if len(v) > 1 else "")
+    return f"{format(v.mean(), fmt)} ± {format(v.std(ddof=1), fmt)}"
 
 
 def _rate(t: np.ndarray, v: np.ndarray, t_from: float) -> float:
@@ -109,16 +107,15 @@ def main(argv=None) -> None:
         an = json.loads((folder / "analysis.json").read_text())
         man = json.loads((folder / "manifest.json").read_text())
         t, series = _series(an)
-        if (folder / "snapshots.npz").is_file():
-            series["coherent_share"] = coherent_share(folder / "snapshots.npz")
-        runs[name] = (an, man, t, series)
         for f in ("analysis.json", "manifest.json"):
             shutil.copy2(folder / f, out / f"{name}-{f}")
-        if (folder / "snapshots.npz").is_file():              # every snapshot, positions as float32
-            with np.load(folder / "snapshots.npz") as z:
-                keep = {k: z[k] for k in ("time", "step", "species", "active") if k in z.files}
-                keep["position"] = z["position"].astype(np.float32)
-            np.savez_compressed(out / f"{name}-snapshots.npz", **keep)
+        if (folder / "snapshots.npz").is_file():
+            with np.load(folder / "snapshots.npz") as npz:
+                z = {k: npz[k] for k in npz.files}
+            series["coherent_share"] = coherent_share(z)
+            keep = {k: z[k] for k in ("time", "step", "species", "active") if k in z}   # every snapshot, positions as float32
+            np.savez_compressed(out / f"{name}-snapshots.npz", position=z["position"].astype(np.float32), **keep)
+        runs[name] = (an, man, t, series)
     common = sorted(set.intersection(*(set(np.round(t, 3)) for *_, t, _ in runs.values())))
     if not common:
         raise SystemExit("the runs share no snapshot time")
@@ -138,7 +135,7 @@ def main(argv=None) -> None:
                         return " / ".join(other) if text == "n/a" else f"{text} ({', '.join(other)} in some)"
                 return _ms(s[k][:, i], f)
             lines.append(f"| {tc:.0f} | {name} | " + " | ".join(cell(k, f) for _, k, f in KEYS) + " |")
-    t_half = 0.5 * max(common) if common else 0.0
+    t_half = 0.5 * max(common)
     lines += ["", f"Rates over t >= {t_half:.0f} s (replica mean, least squares):", "",
               "| start | mixing index [1/s] | interface sigma² [d²/s] | relative MSD light / dark [d²/s] | seeds "
               "| seconds | wall [h] |",
@@ -156,8 +153,7 @@ def main(argv=None) -> None:
         summary["runs"][name] = {"scenario": man.get("scenario"), "seeds": man.get("seeds"),
                                  "git_revision": man.get("git_revision"), "status": man.get("status"),
                                  "numerics": man.get("numerics"), "wall_seconds": man.get("wall_seconds"),
-                                 "rates": rate, "times": t.tolist(),
-                                 "series": {k: np.asarray(v).tolist() for k, v in s.items()}}
+                                 "rates": rate, "times": t, "series": s}
     (out / "tables.md").write_text("\n".join(lines) + "\n")
     (out / "summary.json").write_text(json.dumps(jsonable(summary), indent=1, allow_nan=False))
 
