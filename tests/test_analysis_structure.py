@@ -1,4 +1,5 @@
-"""Bond-orientational order, defects and displacement of a flat pack (analysis/structure.py)."""
+"""Bond-orientational order, defects, displacement, bonds kept and the colour interface of a flat pack
+(analysis/structure.py; MODEL.md §9, structure diagnostics of C1)."""
 
 import numpy as np
 import pytest
