@@ -30,17 +30,19 @@ import numpy as np
 
 from taichi_seg.params import GRAVITY
 
-K_MGD = (1.0e3, 3.0e3, 1.0e4)  #: stiffness in m g / d
-DIVISORS = (50.0, 30.0, 20.0)  #: dt = t_c / divisor
+K_MGD = (1.0e3, 3.0e3, 1.0e4, 3.0e4, 1.0e5)  #: stiffness in m g / d
+DIVISORS = (50.0, 30.0, 20.0, 15.0, 10.0)  #: dt = t_c / divisor
 REFERENCE = (1.0e4, 50.0)
 #: run order: the reference, then the cheap points (k = 3e3 at t_c/20 first: C1 trips the overlap
 #: guard at k = 1e3 m g/d, so the fast profile's candidates are the k = 3e3 points), the rest last
 ORDER = [(1.0e4, 50.0), (3.0e3, 20.0), (1.0e3, 30.0), (1.0e3, 20.0), (3.0e3, 30.0), (1.0e3, 50.0),
-         (3.0e3, 50.0), (1.0e4, 30.0), (1.0e4, 20.0)]
+         (3.0e3, 50.0), (1.0e4, 30.0), (1.0e4, 20.0),
+         # issue 20: both edges of the grid, stiffer than the reference and coarser than t_c/20
+         (1.0e5, 20.0), (3.0e4, 20.0), (1.0e4, 15.0), (1.0e4, 10.0)]
 SYSTEMS = {
     # scenario, replicas, seconds, extra CLI arguments
     "c2": ("c2", 4, 300.0, []),
-    "c1": ("c1", 2, 60.0, ["--snapshot-times", ",".join(str(t) for t in range(0, 61, 5))]),
+    "c1": ("c1", 2, 60.0, []),  # a snapshot every 5 s up to the driven time (``--seconds``)
 }
 
 
@@ -208,6 +210,8 @@ def cmd_runs(args) -> None:
             cmd = [exe, "resume", str(folder), "--quiet"]
         else:
             k, dt = numerics(*kd, scenario)
+            if args.system == "c1":
+                extra = ["--snapshot-times", ",".join(str(t) for t in range(0, int(seconds) + 1, 5))]
             cmd = [exe, "run", scenario, "--replicas", str(reps), "--seconds", str(seconds), "--seed", "0",
                    "--threads", "1", "--set", f"contact.stiffness={k!r}", "--set", f"numerics.dt={dt!r}",
                    "--out", str(folder), "--quiet", *extra]
