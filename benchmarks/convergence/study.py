@@ -237,6 +237,8 @@ def main(argv=None) -> int:
     s = sub.add_parser("summarize")
     s.add_argument("--out", required=True)
     s.add_argument("--results", required=True)
+    s.add_argument("--extend", action="append", default=[], metavar="TAG=FOLDER",
+                   help="a longer C1 run of point TAG (same numerics and seeds) for the 60-120 s rates")
     args = ap.parse_args(argv)
     if args.cmd == "analytic":
         cmd_analytic(args)
@@ -245,7 +247,7 @@ def main(argv=None) -> int:
     else:
         from summarize import summarize
 
-        summarize(Path(args.out), Path(args.results))
+        summarize(Path(args.out), Path(args.results), dict(e.split("=", 1) for e in args.extend))
     return 0
 
 

@@ -36,6 +36,9 @@ ANALYTIC = {
 }
 C2_TIMES = (60.0, 120.0, 300.0)
 C1_WINDOW = (30.0, 60.0)
+#: rearrangement windows (issue 20): two-point rates between the snapshots at these times [s], the
+#: same estimator for every run (the gallery's full-length run has snapshots at 30, 60, 120 s only)
+C1_RATE_WINDOWS = ((30.0, 60.0), (60.0, 120.0))
 
 
 def _load_json(path: Path):
@@ -160,6 +163,32 @@ def c1_point(folder: Path) -> dict:
         for ch in ("normal", "tangential", "substrate", "walls"):
             out[f"share_{ch}"] = _mean_se(rate(f"diss_{ch}") / p_in)
     out["energy_residual"] = max(_energy_residual(run.series))
+    out.update(c1_rates(times, snaps, series["mixing"], p.spheres.diameter, run.box))
+    return out
+
+
+def c1_rates(times, snaps, mixing, diameter, box) -> dict:
+    """Rearrangement rates per window of :data:`C1_RATE_WINDOWS`, mean ± se over seeds: the growth
+    of the relative MSD (both species, the replica's mean shift removed) [d^2/s], the decay time of
+    the bonds kept [s] (bonds ~ exp(-t/tau) between the two snapshots), the mixing-index slope [1/s].
+    MSD and bonds are counted from the first snapshot; two-point estimates (MODEL.md §9)."""
+    from taichi_seg.analysis.structure import structure_series
+
+    st = structure_series({k: snaps[k] for k in ("position", "species", "active", "time")}, diameter, box=None)
+    msd = 0.5 * (st["msd_relative_light"] + st["msd_relative_dark"])  # (R, T) [d^2]
+    out = {}
+    for a, b in C1_RATE_WINDOWS:
+        ia, ib = int(np.argmin(np.abs(times - a))), int(np.argmin(np.abs(times - b)))
+        key = f"{int(a)}_{int(b)}"
+        if abs(times[ia] - a) > 1.0 or abs(times[ib] - b) > 1.0:
+            continue
+        dt = times[ib] - times[ia]
+        out[f"msd_rate_{key}"] = _mean_se((msd[:, ib] - msd[:, ia]) / dt)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[f"bond_tau_{key}"] = _mean_se(-dt / np.log(st["bonds_kept"][:, ib] / st["bonds_kept"][:, ia]))
+        out[f"mixing_slope_{key}"] = _mean_se((mixing[:, ib] - mixing[:, ia]) / dt)
+        out[f"msd_{int(b)}"] = _mean_se(msd[:, ib])
+        out[f"bonds_{int(b)}"] = _mean_se(st["bonds_kept"][:, ib])
     return out
 
 
@@ -170,7 +199,10 @@ def _fmt(ms, digits=3) -> str:
     return f"{m:.{digits}g} ± {s:.1g}" if math.isfinite(s) else f"{m:.{digits}g}"
 
 
-def summarize(out: Path, results: Path) -> None:
+def summarize(out: Path, results: Path, extend: dict | None = None) -> None:
+    """``extend`` maps a C1 point's tag to a longer run of the same numerics and seeds (e.g. the
+    gallery's 960 s C1 at ``fast``, bitwise the study's 60 s run over its first minute): its
+    rearrangement rates fill the windows the study's own run does not reach."""
     results.mkdir(parents=True, exist_ok=True)
     earlier = _load_json(results / "summary.json") or {}
     summary = {"reference": {"k_mgd": REFERENCE[0], "divisor": REFERENCE[1]}, "analytic": [], "c2": {}, "c1": {}}
@@ -258,6 +290,8 @@ def summarize(out: Path, results: Path) -> None:
             cells += [f"{v['energy_residual']:.1e}", f"{v['wall_s']:.0f}" if v.get("wall_s") else "–", verdict]
             lines.append(f"| {kd[0]:.0e} | t_c/{kd[1]:.0f} | " + " | ".join(cells) + " |")
         lines.append("")
+        if system == "c1":
+            lines += _c1_rate_table(pts, out, extend or {})
         _figure(system, pts, results)
 
     (results / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
@@ -269,6 +303,62 @@ def summarize(out: Path, results: Path) -> None:
         tail = rest.split("<!-- /TABLES -->", 1)[1]
         readme.write_text(head + "<!-- TABLES -->\n" + "\n".join(lines) + "\n<!-- /TABLES -->" + tail)
     print("\n".join(lines))
+
+
+RATE_KEYS = ("msd_rate", "bond_tau", "mixing_slope")
+
+
+def _c1_rate_table(pts: dict, out: Path, extend: dict) -> list[str]:
+    """C1 rearrangement (issue 20): each window's rates against the reference (30-60 s) and against
+    ``fast`` = (1e4, t_c/20) (60-120 s: the reference run is 60 s long)."""
+    from taichi_seg.analysis.run import read_run
+    from taichi_seg.params import params_from_dict
+
+    for kd, v in pts.items():
+        ext = extend.get(tag(*kd))
+        if ext and "error" not in v and "msd_rate_60_120" not in v:
+            run = read_run(ext)
+            snaps = run.snapshots()
+            p = params_from_dict(run.params, str(Path(ext) / "manifest.json"))
+            from taichi_seg.analysis.neighbours import NeighbourStats
+
+            mix = np.array([[NeighbourStats(6).compute(snaps["position"][i, r],
+                                                       np.where(snaps["active"][i, r], snaps["species"][i, r], -1),
+                                                       box=run.box).mixing_index
+                             for i in range(len(snaps["time"]))] for r in range(snaps["position"].shape[1])])
+            rates = c1_rates(np.asarray(snaps["time"], float), snaps, mix, p.spheres.diameter, run.box)
+            v.update({k: r for k, r in rates.items() if k.endswith(("60_120", "_120"))})
+            v["extended_from"] = str(ext)
+    baselines = {"30_60": REFERENCE, "60_120": (1.0e4, 20.0)}
+    head = []
+    for w in ("30_60", "60_120"):
+        a, b = w.split("_")
+        head += [f"relative MSD rate {a}-{b} s [d²/s]", f"bond decay time {a}-{b} s [s]", f"mixing slope {a}-{b} s [1/s]"]
+    lines = ["### C1 rearrangement (issue 20): two-point rates between snapshots, mean ± se over seeds", "",
+             "Relative MSD: both species, each replica's mean shift removed, from t = 0; bond decay time: "
+             "bonds kept ~ exp(-t/tau) between the two snapshots; agreement (2 se) with the reference "
+             "(1e4, t_c/50) over 30-60 s and with `fast` (1e4, t_c/20) over 60-120 s (the reference ran 60 s).", "",
+             "| k [m g/d] | dt | " + " | ".join(head) + " | agrees |", "|---" * (len(head) + 3) + "|"]
+    for kd, v in pts.items():
+        if "error" in v:
+            continue
+        cells, bad = [], []
+        for w in ("30_60", "60_120"):
+            base = pts.get(baselines[w], {})
+            for k in RATE_KEYS:
+                val = tuple(v.get(f"{k}_{w}", (math.nan, math.nan)))
+                cells.append(_fmt(val))
+                if kd != baselines[w] and k != "bond_tau":  # tau's se is too skewed for a 2-se test
+                    ok = _agree(val, tuple(base.get(f"{k}_{w}", (math.nan, math.nan))))
+                    if ok is False:
+                        bad.append(f"{k}_{w}")
+        verdict = "yes" if not bad else "no: " + ", ".join(bad)
+        if kd == REFERENCE:
+            verdict = "reference (30-60)"
+        elif kd == baselines["60_120"]:
+            verdict = ("baseline 60-120; " + verdict) if v.get("msd_rate_60_120") else verdict
+        lines.append(f"| {kd[0]:.0e} | t_c/{kd[1]:.0f} | " + " | ".join(cells) + f" | {verdict} |")
+    return lines + [""]
 
 
 def _figure(system: str, pts: dict, results: Path) -> None:
