@@ -239,6 +239,8 @@ def main(argv=None) -> int:
     s.add_argument("--results", required=True)
     s.add_argument("--extend", action="append", default=[], metavar="TAG=FOLDER",
                    help="a longer C1 run of point TAG (same numerics and seeds) for the 60-120 s rates")
+    s.add_argument("--partial", action="store_true",
+                   help="include C1 runs stopped part-way that have passed 60 s (their rows say how far)")
     args = ap.parse_args(argv)
     if args.cmd == "analytic":
         cmd_analytic(args)
@@ -247,7 +249,7 @@ def main(argv=None) -> int:
     else:
         from summarize import summarize
 
-        summarize(Path(args.out), Path(args.results), dict(e.split("=", 1) for e in args.extend))
+        summarize(Path(args.out), Path(args.results), dict(e.split("=", 1) for e in args.extend), args.partial)
     return 0
 
 

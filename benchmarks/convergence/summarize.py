@@ -199,10 +199,12 @@ def _fmt(ms, digits=3) -> str:
     return f"{m:.{digits}g} ± {s:.1g}" if math.isfinite(s) else f"{m:.{digits}g}"
 
 
-def summarize(out: Path, results: Path, extend: dict | None = None) -> None:
+def summarize(out: Path, results: Path, extend: dict | None = None, partial: bool = False) -> None:
     """``extend`` maps a C1 point's tag to a longer run of the same numerics and seeds (e.g. the
     gallery's 960 s C1 at ``fast``, bitwise the study's 60 s run over its first minute): its
-    rearrangement rates fill the windows the study's own run does not reach."""
+    rearrangement rates fill the windows the study's own run does not reach. ``partial``: a C1 run
+    stopped part-way (interrupted, resumable) enters with what it has once it has passed the 30-60 s
+    window; its row says how far it got."""
     results.mkdir(parents=True, exist_ok=True)
     earlier = _load_json(results / "summary.json") or {}
     summary = {"reference": {"k_mgd": REFERENCE[0], "divisor": REFERENCE[1]}, "analytic": [], "c2": {}, "c1": {}}
@@ -243,12 +245,16 @@ def summarize(out: Path, results: Path, extend: dict | None = None) -> None:
                 pts[kd] = {"error": f"run failed at t = {float(man.get('progress_time') or 0):.3g} s: "
                                     f"{str(man.get('reason'))[:120]}", "wall_s": walls.get(tag(*kd))}
                 continue
-            if f.exists() and (f / "analysis.json").exists():
+            partial_ok = (partial and system == "c1" and man is not None and man.get("status") != "completed"
+                          and float(man.get("progress_time") or 0.0) >= C1_WINDOW[1])
+            if f.exists() and ((f / "analysis.json").exists() or partial_ok):
                 try:
-                    if man is None or man.get("status") != "completed":
+                    if man is None or (man.get("status") != "completed" and not partial_ok):
                         continue
                     pts[kd] = point(f)
                     pts[kd]["wall_s"] = walls.get(tag(*kd))
+                    if man.get("status") != "completed":  # a C1 run stopped part-way (resumable)
+                        pts[kd]["to_time"] = float(man["progress_time"])
                 except Exception as exc:  # noqa: BLE001 - a broken folder is reported, not fatal
                     pts[kd] = {"error": repr(exc)}
         summary[system] = {tag(*kd): v for kd, v in pts.items()}
@@ -288,7 +294,8 @@ def summarize(out: Path, results: Path, extend: dict | None = None) -> None:
                 kap = v.get("kappa")
                 cells.append(f"{kap[0]:.2f} [{kap[1]:.2f}-{kap[2]:.2f}]" if kap else "–")
             cells += [f"{v['energy_residual']:.1e}", f"{v['wall_s']:.0f}" if v.get("wall_s") else "–", verdict]
-            lines.append(f"| {kd[0]:.0e} | t_c/{kd[1]:.0f} | " + " | ".join(cells) + " |")
+            dt_cell = f"t_c/{kd[1]:.0f}" + (f" (to {v['to_time']:.0f} s)" if v.get("to_time") else "")
+            lines.append(f"| {kd[0]:.0e} | {dt_cell} | " + " | ".join(cells) + " |")
         lines.append("")
         if system == "c1":
             lines += _c1_rate_table(pts, out, extend or {})
