@@ -350,3 +350,47 @@ def test_report_says_when_the_model_does_not_describe_the_curve(tmp_path):
     assert "C2 fitted b" in text.split("## Where we differ")[1]
     quality = next(line for line in text.splitlines() if line.startswith("| C2 light: does the model"))
     assert "the exponential does not describe this curve" in quality
+
+
+# ---- the verdict of a fitted value whose 2-sigma interval covers zero (README "Command line",
+# reproduce's verdicts; MODEL.md section 10; issue 21: the dilute b 0.0191 ± 0.019 was "agree") ------
+def test_fitted_value_whose_spread_covers_zero_is_inconclusive_not_agree():
+    from taichi_seg.analysis.report import INCONCLUSIVE, _compare_fit
+
+    b, c = PAPER["c2"]["b"], PAPER["c2"]["c"]
+    # the gallery's dilute column (docs/results/paper/calibrated/c2/analysis.json): b 0.01912, replica
+    # spread 0.01888, within 2 sigma of the paper's 0.01737, but the spread is as large as the value
+    text, verdict = _compare_fit(0.019116605, 0.00027, 0.018880406, b)
+    assert verdict == INCONCLUSIVE and "covers zero" in text
+    assert _compare_fit(0.00101794, 2.3e-05, 0.00149278, c)[1] == INCONCLUSIVE   # its c
+    # the same value with a spread well below it agrees
+    assert _compare_fit(0.019116605, 0.00027, 0.002, b)[1] == "agree"
+    # the boundary: 2 sigma just below |value| agrees, 2 sigma equal to it does not
+    assert _compare_fit(0.02, None, 0.0099, b)[1] == "agree"
+    assert _compare_fit(0.02, None, 0.01, b)[1] == INCONCLUSIVE
+    # with one replica (no spread) the fit's standard error is the sigma, and the rule holds for it too
+    assert _compare_fit(0.001018, 0.0015, None, c)[1] == INCONCLUSIVE
+    # a value outside the tolerance still differs, however wide its spread
+    assert _compare_fit(0.001, None, 0.001, b)[1] == "differ"
+    # and a value far from the paper with a tight spread differs as before
+    assert _compare_fit(0.004586, None, 0.00067, b)[1] == "differ"
+
+
+def test_report_calls_a_spread_as_large_as_the_value_inconclusive(tmp_path):
+    folder = synthetic_c2_run(tmp_path / "c2", noise=0.5, seed=1)
+    an = analyze_run(folder, figures=False)
+    light = an["escape"]["groups"][0]["species"]["light"]
+    b = light["fit"]["b"]
+    assert light["replica_b"]["std"] < 0.5 * b          # the synthetic replicas agree closely
+    light["replica_b"]["std"] = 0.6 * b                 # 2 sigma larger than the value itself
+    (folder / "analysis.json").write_text(json.dumps(an))
+    text = write_report(tmp_path / "out", {"c2": folder}).read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| C2 fitted b"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[3] == "inconclusive" and "covers zero" in cells[2]
+    row_c = next(line for line in text.splitlines() if line.startswith("| C2 fitted c"))
+    assert [c.strip() for c in row_c.strip("|").split("|")][3] == "agree"   # c's spread is small
+    where = text.split("## Where we differ from the paper")[1].split("\n## ")[0]
+    assert "inconclusive, not agreement: C2 fitted b" in where
+    assert "C2 fitted c" not in where
+    assert '"inconclusive" instead of agree when 2 sigma >= |value|' in text   # the rule is stated

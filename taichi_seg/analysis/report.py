@@ -2,8 +2,8 @@
 
 :func:`write_report` takes run folders that already exist (analysing any that lack
 ``analysis.json``) and writes ``report.md``: the protocol actually run (read from the manifests),
-a table with, per quantity, the paper's value, ours with its uncertainty and "agree" / "differ"
-for each parameter set, a plain list of where we differ, and the figures.
+a table with, per quantity, the paper's value, ours with its uncertainty and "agree" / "differ" /
+"inconclusive" for each parameter set, a plain list of where we differ, and the figures.
 :func:`taichi_seg.sweep.reproduce.reproduce` runs the study first (on the sweep's executor), then
 calls :func:`write_report`; this module only reads run folders and writes the report.
 
@@ -14,7 +14,10 @@ tolerance stands in for them):
   (the fit's standard error when there is one replica or a shared fit); "n/a" when fewer than
   5 % of the spheres escaped (no decay to fit) or the standard error is undetermined; "differ"
   with "the paper's model does not describe this curve" when the fit (held to b, c >= 0,
-  b - c N0 >= 0) is poor (analysis/escape.py's verdict);
+  b - c N0 >= 0) is poor (analysis/escape.py's verdict); "inconclusive" instead of "agree" when
+  2 sigma >= |value| (the 2-sigma interval the test itself uses covers zero: the spread cannot tell
+  our value from zero, so it would agree with almost any paper value; a value that misses the paper
+  even so still differs);
 - C1 at 16 min: the colour-shuffle p-value >= 0.05 / R in every replica (binomial-consistent);
   at 1 min: p < 0.01 in every replica (not binomial);
 - C2 light left at the end: N_l/N_l0 <= (paper curve at that time) + 0.3; dark left >= 0.8;
@@ -81,7 +84,12 @@ def _get(d, *keys):
 class Row:
     quantity: str
     paper: str
-    values: tuple   # one (text, verdict) per parameter set; verdict "agree" | "differ" | "n/a"
+    values: tuple   # one (text, verdict) per parameter set; verdict "agree" | "differ" | "inconclusive" | "n/a"
+
+
+#: The verdict of a fitted value that lies within the tolerance of the paper's but whose 2-sigma
+#: interval (the one the agreement test uses) covers zero, 2 sigma >= |value|: not "agree".
+INCONCLUSIVE = "inconclusive"
 
 
 def _verdict(ok) -> str:
@@ -107,7 +115,10 @@ def _compare_fit(value, err, spread, paper, left=None, fit=None) -> tuple[str, s
         return f"{value:.4g} (standard error not determined)", "n/a"
     tol = max(2 * sigma if sigma is not None else 0.0, REL_TOL * abs(paper))
     text = f"{value:.4g} ± {_num(sigma, '.2g')}"
-    return text, _verdict(abs(value - paper) <= tol)
+    agrees = abs(value - paper) <= tol
+    if agrees and 2 * sigma >= abs(value):
+        return f"{text} (2 sigma >= value: covers zero)", INCONCLUSIVE
+    return text, _verdict(agrees)
 
 
 def _escape_group(an: dict, index: int = 0) -> dict | None:
@@ -337,7 +348,7 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
     if len(sets) == 1:
         header += " | ours (calibrated) | verdict"
     lines += ["## Results", "", header + " |", "|" + "---|" * header.count("|")]
-    differ = []
+    differ, undecided = [], []
     for qid, text, paper in QUANTITIES:
         cells = []
         for i, ((lab, _), vals) in enumerate(zip(sets, values)):
@@ -347,12 +358,17 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
             cells += [v, f"**{verdict}**" if verdict == "differ" else verdict]
             if verdict == "differ":
                 differ.append(f"{text} ({lab}): paper {paper}, ours {v}.")
+            elif verdict == INCONCLUSIVE:
+                undecided.append(f"{INCONCLUSIVE}, not agreement: {text} ({lab}): paper {paper}, ours {v}.")
         if len(sets) == 1:
             cells += ["not run", "n/a"]
         lines.append(f"| {text} | {paper} | " + " | ".join(cells) + " |")
     lines += ["", "Verdicts: fitted b, c agree when within max(2 sigma, 25 %) of the paper (the paper "
-              "states no uncertainty); sigma is the replica spread, or the fit's standard error; not judged when "
-              "fewer than 5 % escaped. Fits are held to the model's domain (b >= 0, c >= 0, b - c N0 >= 0); "
+              "states no uncertainty); sigma is the replica spread, or the fit's standard error; "
+              f"\"{INCONCLUSIVE}\" instead of agree when 2 sigma >= |value| (value ± 2 sigma covers zero, so the "
+              "spread cannot tell our value from zero; a value outside the tolerance still differs); "
+              "not judged when fewer than 5 % escaped. Fits are held to the model's domain "
+              "(b >= 0, c >= 0, b - c N0 >= 0); "
               f"where the constrained fit is poor (reduced chi2 against the counting noise above "
               f"{CHI2_MAX:g}) the row says \"{NOT_DESCRIBED}\" and differs; with too few escapes it is not "
               "judged. C1 uses "
@@ -362,6 +378,7 @@ def write_report(out_dir, runs: Mapping[str, str | Path], calibrated_runs: Mappi
               "(ii): largest separation < 0.5. 'n/a': not measured or not applicable.", ""]
     lines += ["## Where we differ from the paper", ""]
     lines += [f"- {d}" for d in differ] or ["- Nowhere, by the rules above."]
+    lines += [f"- {d}" for d in undecided]
     for e in errors:
         lines.append(f"- {e}")
     for key, reason in (failures or {}).items():
