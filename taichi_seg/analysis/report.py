@@ -288,7 +288,8 @@ def _anatomy_lines(sets, analyses) -> list[str]:
     return ["## Escape anatomy (MODEL.md section 13)", "",
             "Per excursion out of the wall layer: rate f [1/s], crossing probability P, tail length lambda [d] "
             "(light / dark), kappa = ln P_d / ln P_l [16-84 %] against the climb ratio a_d/a_l (thermal escape "
-            "gives kappa near it; the paper's outcome needs about 2). See docs/results/c2-mechanism/.", "",
+            "gives kappa near or below it; the paper's outcome needs about 1.6-2.0, MODEL.md section 13). "
+            "See docs/results/c2-mechanism/.", "",
             "| parameters | run | f l / d | P l / d | lambda l / d | kappa | climb ratio | regime |",
             "|---|---|---|---|---|---|---|---|", *rows, ""]
 
