@@ -35,9 +35,9 @@ import numpy as np
 from . import runtime
 from .errors import ConfigError, SimulationError, TaichiSegError, Terminated
 from .params import Params, params_from_dict
-from .runfolder import (CHECKPOINTS, MANIFEST, SNAPSHOT_FIELDS, SNAPSHOTS, TIMESERIES, RunFolder, RunLock, _ago,
-                        git_revision, notice, replica_diffs, snapshot_record, timeseries_rows, utc_now,
-                        versions)
+from .runfolder import (CHECKPOINTS, IDENTITY, MANIFEST, SNAPSHOT_FIELDS, SNAPSHOTS, TIMESERIES, RunFolder, RunLock,
+                        _ago, git_revision, new_identity, notice, replica_diffs, snapshot_record, timeseries_rows,
+                        utc_now, versions)
 from .scenarios import RunPlan, resolve
 from .snapshot import Snapshot
 
@@ -405,7 +405,7 @@ def _fail(session: _Session, exc: BaseException) -> None:
 
 
 def _manifest(plan: RunPlan, params: Params, arch: str, threads, command) -> dict:
-    return {
+    manifest = {
         "scenario": plan.scenario, "variant": plan.variant, "params": params.to_dict(),
         "replica_params": replica_diffs(params, None, plan.n_replicas),
         "groups": [dict(g) for g in plan.group_labels], "seeds": list(plan.seeds),
@@ -419,6 +419,8 @@ def _manifest(plan: RunPlan, params: Params, arch: str, threads, command) -> dic
         "command": list(command) if command is not None else None, "plan": plan.to_dict(),
         "checkpoint": None, "progress_time": 0.0, "resumes": 0, "equilibration": None,
     }
+    manifest[IDENTITY] = new_identity(manifest)
+    return manifest
 
 
 def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas: int | None = None,

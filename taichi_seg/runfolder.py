@@ -12,6 +12,11 @@ checkpoints) and :func:`load_run`. Everything that writes or reads a run folder 
 :mod:`taichi_seg.recording`, the viewer, the renderer, the analysis, export, the sweep and the
 synthetic folders of the tests) goes through here.
 
+Each record of a run carries the run's identity (:func:`new_identity`: a run id and a digest of
+what decides the physics): the manifest's ``identity``, a last column of ``timeseries.csv``, an
+array of ``snapshots.npz`` and ``anatomy.npz``, a key of each checkpoint's meta. The readers refuse
+(one line naming the file, and the line) a part of another run.
+
 numpy and the standard library only; importing this does not import Taichi.
 """
 
@@ -19,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import errno
+import hashlib
 import io
 import json
 import os
@@ -27,6 +33,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import uuid
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -47,6 +54,16 @@ TIMESERIES_COLUMNS = ("time", "replica", "n_left_smooth", "n_left_rough", "kinet
                       "work_gravity") + tuple(f"diss_{c}" for c in DISSIPATION_CHANNELS)
 SNAPSHOT_FIELDS = ("position", "velocity", "angular_velocity", "species", "active", "rolling")
 LOCK = "run.lock"
+#: The run's identity: the manifest key ``{"run", "digest", "keys"}``, and the array of
+#: ``snapshots.npz`` / ``anatomy.npz`` and the checkpoint meta key that carry its token.
+IDENTITY = "identity"
+#: The last column of ``timeseries.csv``: the run's identity token on every row.
+RUN_COLUMN = "run"
+#: The header of ``timeseries.csv`` (folders written before run identities lack the last column).
+TIMESERIES_HEADER = TIMESERIES_COLUMNS + (RUN_COLUMN,)
+#: The manifest keys the identity digest covers: everything that decides the physics and the records.
+IDENTITY_KEYS = ("scenario", "variant", "params", "replica_params", "groups", "seeds", "replicas", "n_slots",
+                 "seconds", "dt", "plan")
 #: The analysis of the folder (``taichi-seg analyze``), beside its figures.
 ANALYSIS = "analysis.json"
 #: Checkpoints kept in ``checkpoints/`` (the newest ones; older ones are deleted after a write).
@@ -106,6 +123,30 @@ def jsonable(x):
     if isinstance(x, Path):
         return str(x)
     return x
+
+
+def _digest(value) -> str:
+    """16 hex digits of the SHA-256 of ``value`` as canonical JSON (sorted keys, no spaces)."""
+    text = json.dumps(jsonable(value), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+def new_identity(manifest: Mapping[str, Any], adopted: bool = False) -> dict:
+    """A new run's identity: a random run id and the digest of the manifest's :data:`IDENTITY_KEYS`
+    (``keys``: a digest per key, so that a changed manifest can say which key changed).
+
+    ``adopted``: given to a folder written before run identities; its unmarked parts count as its own.
+    """
+    keys = {k: _digest(manifest.get(k)) for k in IDENTITY_KEYS}
+    identity = {"run": uuid.uuid4().hex[:12], "digest": _digest(keys), "keys": keys}
+    if adopted:
+        identity["adopted"] = utc_now()
+    return identity
+
+
+def identity_token(identity: Mapping[str, Any]) -> str:
+    """``<run id>:<digest>``, the token each record carries."""
+    return f"{identity['run']}:{identity['digest']}"
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -349,6 +390,61 @@ class RunFolder:
             self.lock.release()
             self.lock = None
 
+    # identity
+    @property
+    def identity(self) -> dict | None:
+        """The manifest's run identity (:func:`new_identity`), or None for a folder written before
+        run identities (or by a writer other than the run driver: the viewer, synthetic folders)."""
+        ident = self.manifest.get(IDENTITY)
+        return ident if isinstance(ident, dict) and "run" in ident and "digest" in ident else None
+
+    @property
+    def token(self) -> str | None:
+        """The token this run's records carry (``<run id>:<digest>``), or None without an identity."""
+        ident = self.identity
+        return identity_token(ident) if ident else None
+
+    def owns(self, token: str | None) -> bool:
+        """Whether a part carrying ``token`` (None: no identity) is this run's. A folder without an
+        identity owns the unmarked parts; one that adopted an identity on resume owns both."""
+        mine = self.token
+        if mine is None:
+            return token is None
+        return token == mine or (token is None and bool(self.identity.get("adopted")))
+
+    def foreign(self, token: str | None) -> str:
+        """Why a part carrying ``token`` is not this run's, for a message naming the part."""
+        whose = f"run {token}" if token else "no run identity"
+        return f"belongs to another run ({whose}; this folder is {'run ' + self.token if self.token else 'unmarked'})"
+
+    def changed_keys(self) -> list[str]:
+        """The manifest keys (of :data:`IDENTITY_KEYS`) whose digest no longer matches the recorded
+        identity: changed since the run began; [] when they match or the folder has no identity."""
+        ident = self.identity
+        if ident is None:
+            return []
+        keys = {k: _digest(self.manifest.get(k)) for k in IDENTITY_KEYS}
+        if _digest(keys) == ident["digest"]:
+            return []
+        recorded = ident.get("keys") if isinstance(ident.get("keys"), dict) else {}
+        return [k for k in IDENTITY_KEYS if recorded.get(k) != keys[k]] or [IDENTITY]
+
+    def identity_problem(self) -> str | None:
+        """One line saying which manifest keys changed since the run began, or None."""
+        changed = self.changed_keys()
+        if not changed:
+            return None
+        return (f"{self.path / MANIFEST}: {', '.join(changed)} changed since the run began (no longer the run's "
+                f"identity digest {self.identity['digest']}); put the recorded values back, or start a new run "
+                f"with the new ones (taichi-seg run ... --set KEY=VALUE)")
+
+    def _own_arrays(self, path: Path, arrays: dict) -> dict:
+        """``arrays`` of an .npz record without its identity; TaichiSegError if it is another run's."""
+        token = str(arrays.pop(IDENTITY)) if IDENTITY in arrays else None
+        if not self.owns(token):
+            raise TaichiSegError(f"{path}: {self.foreign(token)}")
+        return arrays
+
     def remove(self) -> None:
         """Delete what :meth:`create` made (for inputs found bad only once the engine saw them)."""
         self.release()
@@ -423,11 +519,15 @@ class RunFolder:
         atomic_write_text(self.path / MANIFEST, json.dumps(self.manifest, indent=2, allow_nan=False) + "\n")
 
     def write_timeseries(self, rows: Iterable[Sequence]) -> None:
+        """``timeseries.csv`` from rows of :data:`TIMESERIES_COLUMNS`; each row ends with the run's
+        identity token (column :data:`RUN_COLUMN`) when the folder has one."""
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow(TIMESERIES_COLUMNS)
+        token = self.token
+        w.writerow(TIMESERIES_HEADER if token else TIMESERIES_COLUMNS)
         for row in rows:
-            w.writerow([repr(float(v)) if isinstance(v, float) else v for v in row])
+            cells = [repr(float(v)) if isinstance(v, float) else v for v in row]
+            w.writerow([*cells, token] if token else cells)
         atomic_write_text(self.path / TIMESERIES, buf.getvalue())
 
     def write_snapshots(self, snaps: Sequence[Mapping[str, np.ndarray]]) -> None:
@@ -446,21 +546,53 @@ class RunFolder:
         missing = [k for k in ("time", "step", *SNAPSHOT_FIELDS) if k not in arrays]
         if missing:
             raise TaichiSegError(f"{self.path / SNAPSHOTS}: no {', '.join(missing)} to write")
-        atomic_savez(self.path / SNAPSHOTS, {k: np.asarray(v) for k, v in arrays.items()})
+        atomic_savez(self.path / SNAPSHOTS, self._stamped(arrays))
 
     def write_anatomy(self, record: Mapping[str, np.ndarray]) -> None:
         """``anatomy.npz``: the engine's cumulative escape anatomy (MODEL.md section 13)."""
-        atomic_savez(self.path / ANATOMY, {k: np.asarray(v) for k, v in record.items()})
+        atomic_savez(self.path / ANATOMY, self._stamped(record))
+
+    def _stamped(self, arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        out = {k: np.asarray(v) for k, v in arrays.items() if k != IDENTITY}
+        if self.token:
+            out[IDENTITY] = np.asarray(self.token)
+        return out
+
+    def checkpoint_folder(self) -> Path:
+        """``checkpoints/``, made again when it is missing; TaichiSegError (one line naming it) when
+        something else stands in its place."""
+        folder = self.path / CHECKPOINTS
+        if folder.is_dir():
+            return folder
+        if folder.exists() or folder.is_symlink():
+            raise TaichiSegError(f"{folder}: not a folder (the run keeps its checkpoints there); move it aside")
+        try:
+            folder.mkdir()
+        except OSError as exc:
+            raise TaichiSegError(f"cannot make {folder}: {_os_reason(exc)}") from None
+        return folder
 
     def write_checkpoint(self, state: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> Path:
-        """``checkpoints/ckpt-<step>.npz``: engine state (keys ``state.*``) and JSON ``meta``."""
+        """``checkpoints/ckpt-<step>.npz``: engine state (keys ``state.*``) and JSON ``meta`` (with
+        the run's identity token under :data:`IDENTITY`)."""
         arrays = {f"state.{k}": np.asarray(v) for k, v in state.items()}
-        arrays["meta"] = np.asarray(json.dumps(dict(meta)))
-        path = self.path / CHECKPOINTS / f"ckpt-{int(meta['step']):012d}.npz"
+        arrays["meta"] = np.asarray(json.dumps({**meta, IDENTITY: self.token} if self.token else dict(meta)))
+        path = self.checkpoint_folder() / f"ckpt-{int(meta['step']):012d}.npz"
         atomic_savez(path, arrays)
-        for old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
+        # only this run's are pruned: a checkpoint of another run (copied in, named as the newest)
+        # is not ours to delete, and must not push ours out
+        for old in [c for c in self.checkpoints() if self._prunable(c)][:-KEEP_CHECKPOINTS]:
             old.unlink(missing_ok=True)
         return path
+
+    def _prunable(self, path: Path) -> bool:
+        """Whether ``path`` is this run's checkpoint, or damaged (whoever wrote it)."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                meta = json.loads(str(z["meta"]))
+            return self.owns(meta.get(IDENTITY))
+        except Exception:  # noqa: BLE001 - unreadable: damaged, as the old rule deleted it
+            return True
 
     # readers
     def checkpoints(self) -> list[Path]:
@@ -484,37 +616,46 @@ class RunFolder:
         return state, meta
 
     def latest_checkpoint(self, required: Sequence[str] = ()) -> tuple[dict, dict] | None:
-        """(engine state, meta) of the newest readable checkpoint, or None."""
+        """(engine state, meta) of the newest readable checkpoint of this run, or None."""
         for path in reversed(self.checkpoints()):
             try:
-                return self.read_checkpoint(path, required)
+                state, meta = self.read_checkpoint(path, required)
             except TaichiSegError:
                 continue  # unreadable: fall back to the one before
+            if self.owns(meta.get(IDENTITY)):
+                return state, meta
         return None
 
     def read_timeseries(self) -> list[list]:
-        """Rows of ``timeseries.csv`` with numbers parsed (replica and counts as int).
+        """Rows of ``timeseries.csv`` (:data:`TIMESERIES_COLUMNS`, without the identity) with numbers
+        parsed (replica and counts as int).
 
         Raises:
-            TaichiSegError: the file is not a timeseries (names the file and the line).
+            TaichiSegError: the file is not a timeseries, or a row (or the file) is another run's
+                (names the file and the line).
         """
         path = self.path / TIMESERIES
         if not path.exists():
             return []
-        rows, width = [], len(TIMESERIES_COLUMNS)
+        rows, width, mine = [], len(TIMESERIES_COLUMNS), self.token
         try:
             with open(path, newline="", encoding="utf-8") as fh:
                 reader = csv.reader(fh)
-                header = next(reader, None)
-                if tuple(header or ()) != TIMESERIES_COLUMNS:
+                header = tuple(next(reader, None) or ())
+                if header not in (TIMESERIES_COLUMNS, TIMESERIES_HEADER):
                     raise TaichiSegError(f"{path}: unexpected header (not a taichi-seg timeseries)")
+                marked = header == TIMESERIES_HEADER
+                if not marked and not self.owns(None):
+                    raise TaichiSegError(f"{path}: {self.foreign(None)}")
                 for r in reader:
                     try:
-                        if len(r) != width:
-                            raise ValueError(f"{len(r)} fields, not {width}")
-                        rows.append([float(r[0]), int(r[1]), int(r[2]), int(r[3]), *map(float, r[4:])])
+                        if len(r) != len(header):
+                            raise ValueError(f"{len(r)} fields, not {len(header)}")
+                        rows.append([float(r[0]), int(r[1]), int(r[2]), int(r[3]), *map(float, r[4:width])])
                     except ValueError as exc:
                         raise TaichiSegError(f"{path}: line {reader.line_num}: bad row ({exc})") from None
+                    if marked and r[-1] != mine and not self.owns(r[-1]):
+                        raise TaichiSegError(f"{path}: line {reader.line_num}: a row that {self.foreign(r[-1])}")
         except UnicodeDecodeError as exc:
             raise TaichiSegError(f"{path}: not text (byte {exc.start} is not UTF-8): damaged?") from None
         except csv.Error as exc:
@@ -528,7 +669,7 @@ class RunFolder:
         path = self.path / SNAPSHOTS
         if not path.exists():
             return []
-        arrays = read_npz(path, ("time", "step", *SNAPSHOT_FIELDS))
+        arrays = self._own_arrays(path, read_npz(path, ("time", "step", *SNAPSHOT_FIELDS)))
         n = len(arrays["time"])
         if any(len(arrays[k]) != n for k in ("step", *SNAPSHOT_FIELDS)):
             raise TaichiSegError(f"{path}: damaged (arrays of different lengths)")
@@ -555,7 +696,7 @@ class RunFolder:
         if not path.exists():
             raise TaichiSegError(f"{self.path}: no {SNAPSHOTS} yet (is this a run folder? has it recorded "
                                  f"a snapshot?)")
-        return read_npz(path, require)
+        return self._own_arrays(path, read_npz(path, require))
 
     def timeseries_table(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """``timeseries.csv`` pivoted on (time, replica): ((T,) times [s], {column: (R, T) float}),
@@ -584,6 +725,15 @@ class RunFolder:
         for k, r in enumerate(rows):
             if len(r) != len(header):
                 raise TaichiSegError(f"{path}: data row {k + 1} has {len(r)} fields, the header {len(header)}")
+        if RUN_COLUMN in header:  # the identity column: every row must be this run's
+            j = header.index(RUN_COLUMN)
+            for k, r in enumerate(rows):
+                if not self.owns(r[j]):
+                    raise TaichiSegError(f"{path}: data row {k + 1} {self.foreign(r[j])}")
+            header = header[:j] + header[j + 1:]
+            rows = [r[:j] + r[j + 1:] for r in rows]
+        elif not self.owns(None):
+            raise TaichiSegError(f"{path}: {self.foreign(None)}")
         try:
             data = np.array(rows, dtype=float)
         except ValueError as exc:
@@ -606,7 +756,7 @@ class RunFolder:
     def anatomy(self) -> dict[str, np.ndarray] | None:
         """``anatomy.npz`` (the engine's escape anatomy, MODEL.md §13) as a dict, or None."""
         path = self.path / ANATOMY
-        return read_npz(path) if path.exists() else None
+        return self._own_arrays(path, read_npz(path)) if path.exists() else None
 
 
 def read_npz(path: Path, require: Sequence[str] = ()) -> dict[str, np.ndarray]:

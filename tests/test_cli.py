@@ -16,7 +16,7 @@ import pytest
 
 from taichi_seg import cli
 from taichi_seg.recording import _Progress
-from taichi_seg.runfolder import MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder
+from taichi_seg.runfolder import IDENTITY, MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder
 
 pytest.importorskip("taichi")
 
@@ -132,9 +132,19 @@ def _assert_same_run(a_path, b_path):
     assert ma["step"] == mb["step"] and ma["n_rows"] == mb["n_rows"]
     for key in sb:
         assert np.array_equal(sa[key], sb[key]), key  # bitwise
-    assert (a_path / TIMESERIES).read_bytes() == (b_path / TIMESERIES).read_bytes()
+    # bitwise, but for the run identity each record carries (two runs: two run ids)
+    assert _without_identity(a_path) == _without_identity(b_path)
     za, zb = np.load(a_path / SNAPSHOTS), np.load(b_path / SNAPSHOTS)
-    assert za.files == zb.files and all(np.array_equal(za[k], zb[k]) for k in zb.files)
+    assert str(za[IDENTITY]) == a.token and str(zb[IDENTITY]) == b.token
+    assert za.files == zb.files and all(np.array_equal(za[k], zb[k]) for k in zb.files if k != IDENTITY)
+
+
+def _without_identity(path) -> bytes:
+    """timeseries.csv without its last column (the run's identity), byte for byte."""
+    token = RunFolder.open(path).token
+    lines = (path / TIMESERIES).read_bytes().splitlines(keepends=True)
+    assert lines[0].endswith(b",run\n") and all(line.endswith(f",{token}\n".encode()) for line in lines[1:])
+    return b"".join(line.rsplit(b",", 1)[0] + b"\n" for line in lines)
 
 
 def test_kill_and_resume_is_bit_identical(main, capsys, tmp_path, killed_and_ref):

@@ -12,7 +12,7 @@ import pytest
 from taichi_seg.errors import SimulationError, TaichiSegError
 from taichi_seg.params import load_params
 from taichi_seg.recording import Schedule, run_scenario
-from taichi_seg.runfolder import MANIFEST, SNAPSHOTS, TIMESERIES, TIMESERIES_COLUMNS, RunFolder, atomic_write_text
+from taichi_seg.runfolder import MANIFEST, SNAPSHOTS, TIMESERIES, TIMESERIES_HEADER, RunFolder, atomic_write_text
 from taichi_seg.scenarios import resolve
 
 pytest.importorskip("taichi")
@@ -56,7 +56,7 @@ def test_manifest_contents(spread_run):
 def test_counts_equal_recount_from_snapshots(spread_run):
     with open(spread_run / TIMESERIES, newline="") as fh:
         rows = list(csv.DictReader(fh))
-    assert tuple(rows[0]) == TIMESERIES_COLUMNS
+    assert tuple(rows[0]) == TIMESERIES_HEADER  # the data columns, then the run's identity
     times = sorted({float(r["time"]) for r in rows})
     assert len(times) == 11 and len(rows) == 22  # t = 0, 0.01, ..., 0.1 for 2 replicas
     z = np.load(spread_run / SNAPSHOTS)
