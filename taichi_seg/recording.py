@@ -35,9 +35,9 @@ import numpy as np
 from . import runtime
 from .errors import ConfigError, SimulationError, TaichiSegError, Terminated
 from .params import Params, params_from_dict
-from .runfolder import (CHECKPOINTS, IDENTITY, MANIFEST, SNAPSHOT_FIELDS, SNAPSHOTS, TIMESERIES, RunFolder, RunLock,
-                        _ago, git_revision, new_identity, notice, replica_diffs, snapshot_record, timeseries_rows,
-                        utc_now, versions)
+from .runfolder import (ANATOMY, CHECKPOINTS, IDENTITY, MANIFEST, SNAPSHOT_FIELDS, SNAPSHOTS, TIMESERIES, RunFolder,
+                        RunLock, _ago, git_revision, identity_token, new_identity, notice, read_npz, replica_diffs,
+                        snapshot_record, timeseries_rows, utc_now, versions)
 from .scenarios import RunPlan, resolve
 from .snapshot import Snapshot
 
@@ -525,12 +525,17 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
     loaded with the checkpoint's state; records after the checkpoint are made again (bit for bit
     the same on the CPU), and until they are, the ones on disk are kept: a resume that fails or
     is interrupted, even during its start-up, never shortens ``timeseries.csv`` or
-    ``snapshots.npz`` nor resets the manifest's progress. A damaged newest checkpoint
+    ``snapshots.npz`` nor resets the manifest's progress. Only the run's own parts are used (each
+    record carries the run's identity, ``runfolder.new_identity``): a checkpoint of another run is
+    passed over, and one line refuses the resume when no checkpoint of its own is left, when a record
+    is another run's or not continuous (a row missing, repeated or off the schedule), or when the
+    manifest's parameters no longer match the recorded digest. A damaged newest checkpoint
     (truncated, bit-flipped, empty, an array missing) falls back to the one before; a checkpoint
     that has seen more records than the files hold (someone shortened them) is passed over for
     one the records cover, or the run starts over from its plan (same seeds, same result). Each
     such choice is one ``taichi-seg: note:`` line on stderr and listed in the manifest's
-    ``resume_notes``.
+    ``resume_notes``. A missing ``checkpoints/`` is made again (the run starts over from its plan); a
+    folder written before run identities is given one, its unmarked parts taken as its own.
 
     Args:
         observers: observer factories, as for :func:`run_scenario` (a resumed movie starts at the
@@ -546,6 +551,9 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
     m = folder.manifest
     if m["status"] == "completed":
         raise TaichiSegError(f"{folder.path}: the run is already completed")
+    problem = folder.identity_problem()
+    if problem:  # the manifest no longer describes the run its records come from
+        raise TaichiSegError(problem)
     try:
         plan = RunPlan.from_dict(m["plan"])
         params = params_from_dict(m["params"], source=str(folder.path / MANIFEST))
@@ -585,18 +593,31 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
 
 def _resume_session(folder: RunFolder, plan: RunPlan, params: Params, checkpoint_every: float, progress: bool,
                     signals: _Signals) -> _Session:
-    """Read the records and pick the checkpoint they agree with; nothing is written before."""
+    """Read the records, check that they are the run's own and continuous, and pick the newest of
+    the run's checkpoints that they cover; nothing is written before."""
     from .simulation import STATE_KEYS  # imports Taichi (not initialised): what a resume needs anyway
 
-    for tmp in [*folder.path.glob("*.tmp"), *(folder.path / CHECKPOINTS).glob("*.tmp")]:
+    ckpt_dir = folder.path / CHECKPOINTS
+    ckpt_missing = not ckpt_dir.is_dir()
+    if ckpt_missing and (ckpt_dir.exists() or ckpt_dir.is_symlink()):
+        folder.checkpoint_folder()  # a file stands in its place: the one-line error naming it
+    for tmp in [*folder.path.glob("*.tmp"), *(ckpt_dir.glob("*.tmp") if not ckpt_missing else ())]:
         tmp.unlink(missing_ok=True)  # half-written by a killed session; we hold the lock
-    rows, snaps = folder.read_timeseries(), folder.read_snapshots()  # one-line error if damaged
-    notes, ckpt = [], None
-    for path in reversed(folder.checkpoints()):
+    rows, snaps = folder.read_timeseries(), folder.read_snapshots()  # one line if damaged or another run's
+    schedule = Schedule.of(plan, params.dt)
+    _check_rows(folder.path / TIMESERIES, rows, schedule, plan.n_replicas, params.dt)
+    _check_snapshots(folder.path / SNAPSHOTS, snaps, schedule)
+    notes, ckpt, foreign = [], None, []
+    checkpoints = folder.checkpoints()
+    for path in reversed(checkpoints):
         try:
             state, meta = folder.read_checkpoint(path, STATE_KEYS)
         except TaichiSegError as exc:
             notes.append(f"{exc}; falling back to the checkpoint before it")
+            continue
+        if not folder.owns(meta.get(IDENTITY)):
+            foreign.append(path.name)
+            notes.append(f"{path.name} {folder.foreign(meta.get(IDENTITY))}; passing over it")
             continue
         if int(meta["n_rows"]) > len(rows) or int(meta["n_snapshots"]) > len(snaps):
             notes.append(f"{path.name} has seen {meta['n_rows']} rows and {meta['n_snapshots']} snapshots but "
@@ -605,19 +626,89 @@ def _resume_session(folder: RunFolder, plan: RunPlan, params: Params, checkpoint
             continue
         ckpt = (state, meta)
         break
-    if ckpt is None and folder.checkpoints():
-        notes.append(f"no usable checkpoint: starting over from the plan (same seeds, same result); the "
+    if checkpoints and len(foreign) == len(checkpoints):
+        raise TaichiSegError(f"{ckpt_dir}: no checkpoint of this run is left ({', '.join(sorted(foreign))}: "
+                             f"another run's); move them aside to start the run over from its plan")
+    if ckpt is None and (checkpoints or ckpt_missing):
+        why = f"{CHECKPOINTS}/ was missing (made again)" if ckpt_missing else "no usable checkpoint"
+        notes.append(f"{why}: starting over from the plan (same seeds, same result); the "
                      f"{len(rows)} rows on disk are kept until they are made again")
+    anatomy = _foreign_anatomy(folder)
+    if anatomy:
+        notes.append(anatomy)
+    m, changes = folder.manifest, {}
+    if folder.identity is None:  # written before run identities: adopt one
+        changes[IDENTITY] = new_identity(m, adopted=True)
+        notes.append(f"{MANIFEST} predates run identities: its records and checkpoints are taken as this run's "
+                     f"unchecked; from now on they carry run {identity_token(changes[IDENTITY])}")
     for n in notes:
         notice(f"{folder.path}: {n}")
     wall_before = float(ckpt[1].get("wall_seconds", 0.0)) if ckpt else 0.0
     n_rows, n_snaps = (int(ckpt[1]["n_rows"]), int(ckpt[1]["n_snapshots"])) if ckpt else (0, 0)
-    m = folder.manifest
     folder.write_manifest(status="running", reason=None, end_time=None, resumes=int(m.get("resumes", 0)) + 1,
-                          resume_notes=notes)
+                          resume_notes=notes, **changes)
+    folder.checkpoint_folder()  # made again if it was missing
     return _Session(folder, plan, params, None, None, rows=rows[:n_rows], snaps=snaps[:n_snaps],
                     found_rows=rows, found_snaps=snaps, checkpoint_every=checkpoint_every, progress=progress,
                     wall_before=wall_before, signals=signals, ckpt=ckpt)
+
+
+_RECOVER = "restore the file, or move it aside (resume then makes the records again)"
+
+
+def _check_rows(path: Path, rows: Sequence[Sequence], schedule: Schedule, n_replicas: int, dt: float) -> None:
+    """TaichiSegError naming ``path`` and the line of the first row of ``timeseries.csv`` that is not
+    where the run's schedule puts it: a gap (a row missing), a repeat, a row off the schedule or
+    past the end. Row i is sample i // R of replica i % R; a time is a sample's when it is within
+    dt / 2 of its step (written times are exact: step x dt)."""
+    steps = sorted(schedule.samples)
+    index = {step: k for k, step in enumerate(steps)}
+    for i, row in enumerate(rows):
+        k, r = divmod(i, n_replicas)
+        t, rep = float(row[0]), int(row[1])
+        if k < len(steps) and abs(t - steps[k] * dt) <= 0.5 * dt and rep == r:
+            continue
+        step = int(round(t / dt)) if math.isfinite(t) else None
+        j = (index[step] * n_replicas + rep if step in index and 0 <= rep < n_replicas
+             and abs(t - step * dt) <= 0.5 * dt else None)
+        if j is not None and j < i:
+            what = f"a repeat of t = {_seconds(t)} s, replica {rep} (line {j + 2})"
+        elif k >= len(steps):
+            what = f"a row past the end of the run (t = {_seconds(t)} s, replica {rep})"
+        elif j is not None:
+            what = f"a gap: the row of t = {_seconds(steps[k] * dt)} s, replica {r} is missing"
+        else:
+            what = (f"t = {_seconds(t)} s, replica {rep} is not on this run's schedule (expected t = "
+                    f"{_seconds(steps[k] * dt)} s, replica {r})")
+        raise TaichiSegError(f"{path}: line {i + 2}: {what}; {_RECOVER}")
+
+
+def _seconds(t: float) -> str:
+    """A time for a message: to the millisecond (a sample's time is step x dt, e.g. 0.199997 s)."""
+    return f"{round(t, 3):.10g}"
+
+
+def _check_snapshots(path: Path, snaps: Sequence[Mapping], schedule: Schedule) -> None:
+    """TaichiSegError naming ``path`` when its entries are not the run's snapshot steps in order."""
+    steps = sorted(schedule.snapshots)
+    for k, snap in enumerate(snaps):
+        if k >= len(steps) or int(snap["step"]) != steps[k]:
+            want = f"step {steps[k]}" if k < len(steps) else "none (past the end)"
+            raise TaichiSegError(f"{path}: entry {k} is step {snap['step']}, not on this run's schedule "
+                                 f"(expected {want}); {_RECOVER}")
+
+
+def _foreign_anatomy(folder: RunFolder) -> str | None:
+    """A note when ``anatomy.npz`` is another run's (the resume makes it again from its state)."""
+    path = folder.path / ANATOMY
+    if not path.exists():
+        return None
+    try:
+        arrays = read_npz(path)
+    except TaichiSegError:
+        return None  # damaged: rewritten from the engine's state at the first flush
+    token = str(arrays[IDENTITY]) if IDENTITY in arrays else None
+    return None if folder.owns(token) else f"{ANATOMY} {folder.foreign(token)}; it is made again by this resume"
 
 
 # ---- summaries ------------------------------------------------------------------------------------
@@ -633,7 +724,8 @@ def summarize(path: str | Path) -> str:
              f"engine       {m.get('arch')} / {m.get('precision')} / mode {m.get('mode')}, dt {m.get('dt', 0):.3g} s",
              f"wall time    {float(m.get('wall_seconds') or 0.0):.1f} s, started {m.get('start_time')}"
              + (f", ended {m['end_time']}" if m.get("end_time") else ""),
-             f"revision     {m.get('git_revision')}"]
+             f"revision     {m.get('git_revision')}",
+             f"identity     {_identity_line(folder)}"]
     groups = m.get("groups") or []
     if any(groups):
         sizes = sorted({g.get("n0") for g in groups if g})
@@ -652,6 +744,15 @@ def summarize(path: str | Path) -> str:
     ckpts = folder.checkpoints()
     lines.append(f"checkpoints  {len(ckpts)}" + (f", latest {ckpts[-1].name}" if ckpts else ""))
     return "\n".join(lines)
+
+
+def _identity_line(folder: RunFolder) -> str:
+    ident = folder.identity
+    if ident is None:
+        return "none (written before run identities)"
+    line = f"run {folder.token}" + (f" (adopted {ident['adopted']})" if ident.get("adopted") else "")
+    changed = folder.changed_keys()
+    return line + (f"; the manifest's {', '.join(changed)} changed since the run began" if changed else "")
 
 
 def _status(folder: RunFolder) -> str:

@@ -221,7 +221,8 @@ def _fake_run(tmp_path, status="running"):
     from taichi_seg.scenarios import resolve
 
     m = json.loads((run / MANIFEST).read_text())
-    m.update(status=status, reason=None, arch="cpu", plan=resolve("c2", seconds=5.0).to_dict())
+    plan = resolve("c2", seconds=5.0, sample_every=5.0, replicas=1)  # the synthetic rows: t = 0 and 5 s
+    m.update(status=status, reason=None, arch="cpu", plan=plan.to_dict())
     (run / MANIFEST).write_text(json.dumps(m))
     return run
 
@@ -372,7 +373,7 @@ def test_resume_keeps_the_longer_consistent_history(tmp_path, capsys):
         folder.write_checkpoint(state, {"step": step, "time": step * 1e-5, "n_rows": n_rows, "n_snapshots": 0})
     folder.acquire()
     try:
-        plan = resolve("c2", seconds=5.0)
+        plan = resolve("c2", seconds=5.0, sample_every=5.0, replicas=1)  # the synthetic rows: t = 0 and 5 s
         session = recording._resume_session(folder, plan, plan.params(), 60.0, False, recording._Signals())
         assert session.ckpt[1]["step"] == 10 and session.rows == rows[:1] and session.found_rows == rows
         assert "ckpt-000000000020.npz has seen 5 rows" in capsys.readouterr().err
