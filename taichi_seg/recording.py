@@ -645,9 +645,9 @@ def _resume_session(folder: RunFolder, plan: RunPlan, params: Params, checkpoint
         notice(f"{folder.path}: {n}")
     wall_before = float(ckpt[1].get("wall_seconds", 0.0)) if ckpt else 0.0
     n_rows, n_snaps = (int(ckpt[1]["n_rows"]), int(ckpt[1]["n_snapshots"])) if ckpt else (0, 0)
+    folder.checkpoint_folder()  # made again if it was missing
     folder.write_manifest(status="running", reason=None, end_time=None, resumes=int(m.get("resumes", 0)) + 1,
                           resume_notes=notes, **changes)
-    folder.checkpoint_folder()  # made again if it was missing
     return _Session(folder, plan, params, None, None, rows=rows[:n_rows], snaps=snaps[:n_snaps],
                     found_rows=rows, found_snaps=snaps, checkpoint_every=checkpoint_every, progress=progress,
                     wall_before=wall_before, signals=signals, ckpt=ckpt)

@@ -46,8 +46,8 @@ class _StopAt:
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """The interrupted run (a checkpoint at every event), its uninterrupted reference, a run with
-    another seed and dt, and one with another sphere count (3 + 3)."""
+    """The interrupted run (a checkpoint at every event), its uninterrupted reference, and runs
+    with another seed and dt and with another sphere count (3 + 3), interrupted at t = 0.8 s."""
     from taichi_seg.recording import run_scenario
 
     root = tmp_path_factory.mktemp("identity")
@@ -55,10 +55,14 @@ def runs(tmp_path_factory):
         run_scenario("c2", out=root / "interrupted", checkpoint_every=1e-9,
                      observers=[lambda context: _StopAt(1.6)], **RUN)
     run_scenario("c2", out=root / "ref", checkpoint_every=0, **RUN)
+    # the other runs stop early: their checkpoints have seen fewer rows than the interrupted run's
+    # files hold, so only the identity tells them apart (the issue's reproduction)
     dt = load_params("c2").dt * 0.8
-    run_scenario("c2", out=root / "other", seed=1, checkpoint_every=0,
-                 **{**RUN, "overrides": {**RUN["overrides"], "numerics.dt": dt}})
-    run_scenario("c2", out=root / "small", checkpoint_every=0, **{**RUN, "n_smooth": 3, "n_rough": 3})
+    for name, changes in (("other", {"seed": 1, "overrides": {**RUN["overrides"], "numerics.dt": dt}}),
+                          ("small", {"n_smooth": 3, "n_rough": 3})):
+        with pytest.raises(KeyboardInterrupt):
+            run_scenario("c2", out=root / name, checkpoint_every=1e-9, observers=[lambda context: _StopAt(0.8)],
+                         **{**RUN, **changes})
     return {name: root / name for name in ("interrupted", "ref", "other", "small")}
 
 
@@ -135,6 +139,7 @@ def test_case1_a_checkpoint_of_another_run_is_passed_over(main, capsys, runs, ru
     shutil.copy(runs["other"] / ANATOMY, run / ANATOMY)
     assert main(["resume", str(run), "--quiet"]) == 0
     err = capsys.readouterr().err
+    assert "ckpt-000009999999.npz belongs to another run" in err, err
     other, small = RunFolder.open(runs["other"]).token, RunFolder.open(runs["small"]).token
     assert f"ckpt-000009999999.npz belongs to another run (run {other}; this folder is run" in err
     assert f"ckpt-000009999998.npz belongs to another run (run {small};" in err
@@ -157,17 +162,17 @@ def test_case1_no_checkpoint_of_its_own_is_refused(main, capsys, runs, run):
 @pytest.mark.parametrize("part", [SNAPSHOTS, TIMESERIES, "row"])
 def test_case2_records_of_another_run_are_refused(main, capsys, runs, run, part):
     """snapshots.npz or timeseries.csv of a run with another seed (or one row of it spliced in)."""
-    other = RunFolder.open(runs["other"]).token
     if part == "row":
         mine = (run / TIMESERIES).read_text().splitlines()
         mine[3] = (runs["other"] / TIMESERIES).read_text().splitlines()[3]
         (run / TIMESERIES).write_text("\n".join(mine) + "\n")
-        _refused(main, capsys, run, f"{run / TIMESERIES}: line 4: a row that belongs to another run (run {other}")
-        return
-    shutil.copy(runs["other"] / part, run / part)
-    where = f"{run / part}: line 2: a row that" if part == TIMESERIES else f"{run / part}:"
-    _refused(main, capsys, run, where, f"belongs to another run (run {other}")
-    _one_line(main, ["info", str(run)], capsys, str(run / part), "another run")  # info says so too
+        err = _refused(main, capsys, run, f"{run / TIMESERIES}: line 4: a row that belongs to another run")
+    else:
+        shutil.copy(runs["other"] / part, run / part)
+        where = f"{run / part}: line 2: a row that" if part == TIMESERIES else f"{run / part}:"
+        err = _refused(main, capsys, run, where, "belongs to another run")
+        _one_line(main, ["info", str(run)], capsys, str(run / part), "another run")  # info says so too
+    assert f"(run {RunFolder.open(runs['other']).token}; this folder is run {RunFolder.open(run).token})" in err
 
 
 @pytest.mark.parametrize("edit, needle", [
