@@ -102,6 +102,9 @@ class ContactParams:
     wall_stiffness_factor: float = 2.0  #: k_w / k [-]; 2 gives walls the pairs' t_c and e
     wall_restitution: Any = "same"  #: "same" (gamma_N,w = gamma_N) or a restitution in (0, 1]
     wall_friction: Any = "species"  #: nu_w: "species" (the sphere's mu_k) or a number [-]
+    #: MODEL.md section 4.3: the tangential force of every pair and wall contact acts on the full
+    #: slip of the contact points, in-plane and vertical (false: the EPL's in-plane force only)
+    vertical_friction: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.stiffness, str):
@@ -127,6 +130,8 @@ class ContactParams:
                    f'must be "species" or a number (got {self.wall_friction!r})')
         else:
             _non_negative(self.wall_friction, "contact.wall_friction")
+        _check(isinstance(self.vertical_friction, bool), "contact.vertical_friction",
+               f"must be true or false (got {self.vertical_friction!r})")
 
 
 @dataclass(frozen=True)
@@ -596,7 +601,8 @@ def read_toml(path: Path) -> dict[str, Any]:
 
 #: Keys a parameter file may leave out: options added after the file format was fixed, whose
 #: defaults leave the model as it was (a file written before they existed still loads).
-OPTIONAL_KEYS = ("hill.foot", "anatomy.edge_fill", "anatomy.edge_margin", "numerics.profile")
+OPTIONAL_KEYS = ("hill.foot", "anatomy.edge_fill", "anatomy.edge_margin", "numerics.profile",
+                 "contact.vertical_friction")
 
 
 def _missing_keys(tree: Mapping[str, Any]) -> list[str]:

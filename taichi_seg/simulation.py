@@ -45,10 +45,10 @@ from .snapshot import DISSIPATION_CHANNELS, Snapshot
 ti = runtime._taichi()
 
 from .physics import guards as _guards  # noqa: E402
-from .physics.contact import contact_force  # noqa: E402
+from .physics.contact import contact_force, contact_force_3d  # noqa: E402
 from .physics.guards import Guards  # noqa: E402
 from .physics.neighbours import Neighbours, check_box  # noqa: E402
-from .physics.walls import wall_distance, wall_force  # noqa: E402
+from .physics.walls import wall_distance, wall_force, wall_force_3d  # noqa: E402
 from .physics.hill import foot_factors, plane_factors, slope_factors  # noqa: E402
 from .physics.substrate import project, rolling_friction  # noqa: E402
 
@@ -162,6 +162,7 @@ class Simulation:
         self.roll_always = bool(p.substrate.rolling_friction_while_sliding)
         self.nu_mean = p.contact.sphere_friction == "mean"
         self.nu_wall_species = p.contact.wall_friction == "species"
+        self.vertical = bool(p.contact.vertical_friction)  # MODEL.md 4.3; False compiles today's step
         self.max_overlap = p.numerics.max_overlap * self.d
         check_box(self.width, self.periodic, self.d, p.numerics.skin, p.source)  # before allocating
         # (axis, inward sign, position) of each wall: x = 0, x = L, and y = 0, y = W unless periodic
@@ -178,6 +179,11 @@ class Simulation:
         self.w = ti.Vector.field(3, float, shape=(R, N))
         self.f = ti.Vector.field(2, float, shape=(R, N))
         self.tz = ti.field(float, shape=(R, N))
+        # contact.vertical_friction (MODEL.md 4.3): horizontal-axis torque and vertical force sums
+        # of the contacts, and per replica the sphere-steps whose load would have gone negative
+        self.th = ti.Vector.field(2, float, shape=(R, N))
+        self.fz = ti.field(float, shape=(R, N))
+        self.lifts = ti.field(ti.i64, shape=R)
         self.rolling = ti.field(ti.i32, shape=(R, N))
         self.species = ti.field(ti.i32, shape=(R, N))
         self.active = ti.field(ti.i32, shape=(R, N))
@@ -352,6 +358,7 @@ class Simulation:
         escape anatomy restarts too (:meth:`reset_anatomy`): both count from the same instant."""
         self._check_alive()
         self.books.fill(0.0)
+        self.lifts.fill(0)
         snap = self.snapshot()
         self._initial_energy = snap.kinetic + snap.elastic
         self.reset_anatomy()
@@ -403,6 +410,8 @@ class Simulation:
         out["step_count"] = np.asarray(self.step_count, dtype=np.int64)
         out["initial_energy"] = np.asarray(self._initial_energy, dtype=np.float64)
         out["shape"] = np.asarray([self.R, self.N, self.nl.nbr_cap], dtype=np.int64)
+        if self.vertical:
+            out["load_lifts"] = self.lifts.to_numpy().astype(np.int64)
         return out
 
     def load_state(self, state: dict) -> None:
@@ -427,6 +436,8 @@ class Simulation:
         else:  # a checkpoint from before the anatomy existed: count from here on
             self.reset_anatomy()
         self._initial_energy = np.asarray(state["initial_energy"], dtype=np.float64)
+        self.lifts.from_numpy(np.asarray(state["load_lifts"] if "load_lifts" in state else np.zeros(self.R),
+                                        dtype=np.int64))
         self._clear_error()
 
     def snapshot(self) -> Snapshot:
@@ -448,6 +459,7 @@ class Simulation:
             work_drive=books[:, _B_DRIVE].copy(), work_gravity=books[:, _B_GRAVITY].copy(),
             dissipation={c: books[:, _B_NORMAL + i].copy() for i, c in enumerate(DISSIPATION_CHANNELS)},
             initial_energy=self._initial_energy.copy(),
+            load_lifts=self.lifts.to_numpy().astype(np.int64) if self.vertical else None,
         )
 
     def _elastic_energy(self, x: np.ndarray, active: np.ndarray) -> np.ndarray:
@@ -486,6 +498,102 @@ class Simulation:
         dr = self.nl.min_image(xi - self.x[r, j])
         return contact_force(dr, vi - self.v[r, j], wzi + self.w[r, j][2],
                              self.d, self.radius, self.k, self.rp_gamma[r][0], self.m_bar, nu)
+
+    @ti.func
+    def _pair_nu(self, r, nu_i, j):
+        """nu_k of the pair (i, j): the constant of the replica, or the mean of the two mu_k."""
+        nu = self.rp_nu[r][0]
+        if ti.static(self.nu_mean):
+            nu = 0.5 * (nu_i + self.rp_mu[r, self.species[r, j]][1])
+        return nu
+
+    @ti.func
+    def _pair_from_3d(self, r, xi, vi, wi, nu_i, j):
+        """contact_force_3d on a sphere with position xi, velocity vi, spin wi (vec3) and kinetic
+        mu nu_i from sphere j (MODEL.md 4.3, contact.vertical_friction)."""
+        dr = self.nl.min_image(xi - self.x[r, j])
+        return contact_force_3d(dr, vi - self.v[r, j], wi + self.w[r, j], self.d, self.radius, self.k,
+                                self.rp_gamma[r][0], self.m_bar, self._pair_nu(r, nu_i, j))
+
+    @ti.func
+    def _gather_3d(self, r, i):
+        """:meth:`_gather` with friction on the full slip (MODEL.md 4.3): also sums the
+        horizontal-axis torques into th[r, i] and the vertical forces into fz[r, i]."""
+        force = ti.Vector([0.0, 0.0])
+        torque = ti.Vector([0.0, 0.0, 0.0])
+        f_z = 0.0
+        books = ti.Vector([0.0, 0.0])
+        if self.active[r, i] == 1:
+            xi = self.x[r, i]
+            vi = self.v[r, i]
+            wi = self.w[r, i]
+            nu_i = self.rp_mu[r, self.species[r, i]][1]
+            for q in range(self.nl.nbr_count[r, i]):
+                res = self._pair_from_3d(r, xi, vi, wi, nu_i, self.nl.nbr[r, i, q])
+                force += ti.Vector([res[0], res[1]])
+                torque += ti.Vector([res[2], res[3], res[4]])
+                f_z += res[5]
+                books += 0.5 * ti.Vector([res[6], res[7]])
+                if res[8] > self.max_overlap:
+                    self.guards.flag(r, _guards.OVERLAP, i, res[8])
+        self.f[r, i] = force
+        self.th[r, i] = ti.Vector([torque[0], torque[1]])
+        self.tz[r, i] = torque[2]
+        self.fz[r, i] = f_z
+        return books
+
+    @ti.func
+    def _scatter_3d(self, r, i):
+        """:meth:`_scatter` with friction on the full slip (MODEL.md 4.3): the torque (all three
+        axes) goes to both partners with the same sign, the vertical force F_z to i and -F_z to j."""
+        books = ti.Vector([0.0, 0.0])
+        if self.active[r, i] == 1:
+            xi = self.x[r, i]
+            vi = self.v[r, i]
+            wi = self.w[r, i]
+            nu_i = self.rp_mu[r, self.species[r, i]][1]
+            fi = self.f[r, i]
+            thi = self.th[r, i]
+            tzi = self.tz[r, i]
+            fzi = self.fz[r, i]
+            for q in range(self.nl.nbr_count[r, i]):
+                j = self.nl.nbr[r, i, q]
+                res = self._pair_from_3d(r, xi, vi, wi, nu_i, j)
+                fij = ti.Vector([res[0], res[1]])
+                tij = ti.Vector([res[2], res[3]])
+                fi = fi + fij
+                self.f[r, j] = self.f[r, j] - fij
+                thi = thi + tij
+                self.th[r, j] = self.th[r, j] + tij
+                tzi = tzi + res[4]
+                self.tz[r, j] = self.tz[r, j] + res[4]
+                fzi = fzi + res[5]
+                self.fz[r, j] = self.fz[r, j] - res[5]
+                books += ti.Vector([res[6], res[7]])
+                if res[8] > self.max_overlap:
+                    self.guards.flag(r, _guards.OVERLAP, i, res[8])
+            self.f[r, i] = fi
+            self.th[r, i] = thi
+            self.tz[r, i] = tzi
+            self.fz[r, i] = fzi
+        return books
+
+    @ti.func
+    def _pairs_of(self, r, i):
+        """Pair forces of sphere i by the list this mode keeps (half: scatter, full: gather), with
+        the law contact.vertical_friction selects; returns (P_normal, P_tangential) [W]."""
+        books = ti.Vector([0.0, 0.0])
+        if ti.static(self.vertical):
+            if ti.static(self.half_list):
+                books = self._scatter_3d(r, i)
+            else:
+                books = self._gather_3d(r, i)
+        else:
+            if ti.static(self.half_list):
+                books = self._scatter(r, i)
+            else:
+                books = self._gather(r, i)
+        return books
 
     @ti.func
     def _gather(self, r, i):
@@ -564,16 +672,57 @@ class Simulation:
         return ti.Vector([force[0], force[1], torque, p_wall])
 
     @ti.func
-    def _plate_forces(self, r, i, x, v, mu, shared):
+    def _wall_forces_3d(self, r, i, x, v, w, mu):
+        """Step 1, walls with friction on the full slip (MODEL.md 4.3): as :meth:`_wall_forces`,
+        on the pair sums in f, th, tz, fz of sphere i. Returns vec7 ``(F_x, F_y, tau_x, tau_y,
+        tau_z, F_z, P_walls)``: the sums [N], [N m], the vertical force (up is +) [N] and the
+        walls' dissipated power [W]."""
+        nu_w = self.rp_nu[r][1]
+        if ti.static(self.nu_wall_species):
+            nu_w = mu[1]
+        force = self.f[r, i]
+        torque = ti.Vector([self.th[r, i][0], self.th[r, i][1], self.tz[r, i]])
+        f_z = self.fz[r, i]
+        p_wall = 0.0
+        for axis, sign, origin in ti.static(self._walls):
+            dist = wall_distance(x, axis, sign, origin)
+            if dist < self.radius:
+                res = wall_force_3d(dist, axis, sign, v, w, self.radius, self.k_wall, self.rp_gamma[r][1],
+                                    self.mass, nu_w)
+                force += ti.Vector([res[0], res[1]])
+                torque += ti.Vector([res[2], res[3], res[4]])
+                f_z += res[5]
+                p_wall += res[6] + res[7]
+                if res[8] > self.max_overlap:
+                    self.guards.flag(r, _guards.OVERLAP, i, res[8])
+        return ti.Vector([force[0], force[1], torque[0], torque[1], torque[2], f_z, p_wall])
+
+    @ti.func
+    def _lifted_load(self, r, load, f_z):
+        """The substrate load under an upward contact force f_z [N] (MODEL.md 4.3): ``N - f_z``,
+        never below zero; an instant where it would be is counted in lifts[r] (the hop itself
+        is not followed)."""
+        lifted = load - f_z
+        if lifted < 0.0:
+            self.lifts[r] += 1
+            lifted = 0.0
+        return lifted
+
+    @ti.func
+    def _plate_forces(self, r, i, x, v, mu, shared, f_z):
         """Step 1, the plate (MODEL.md 1, 3.3, 6): vec5 ``(load, F_gravity, F_drive, F_roll_x,
         F_roll_y)``: the normal load m g cos [N], the slope force -m g sin along x [N], the
         pseudo-force m A w^2 sin(w t_n) [N] and the rolling friction [N] (rolling spheres only,
-        unless open choice 5 applies it while sliding too)."""
+        unless open choice 5 applies it while sliding too). ``f_z`` is the contacts' vertical
+        force on the sphere [N], which lightens the load (only with contact.vertical_friction,
+        MODEL.md 4.3)."""
         sc = plane_factors(x[0], self.crest_x, ti.Vector([shared[1], shared[2]]), ti.Vector([shared[3], shared[4]]))
         if ti.static(self.foot_x > 0):
             sc = foot_factors(x[0], self.foot_x, sc)
         m = self.mass
         load = m * GRAVITY * sc[1]
+        if ti.static(self.vertical):
+            load = self._lifted_load(r, load, f_z)
         f_gravity = -m * GRAVITY * sc[0]
         drive = self.rp_drive[r]
         f_drive = m * drive[0] * drive[1] * drive[1] * shared[0]
@@ -642,14 +791,30 @@ class Simulation:
             sp = self.species[r, i]
             mu = self.rp_mu[r, sp]
             # 1. forces at t_n: pairs (already in f, tz), walls, slope and load, drive, rolling friction
-            walls = self._wall_forces(r, i, x, v, w[2], mu, self.f[r, i], self.tz[r, i])
-            plate = self._plate_forces(r, i, x, v, mu, shared)
-            force = ti.Vector([walls[0], walls[1]])
+            force = ti.Vector([0.0, 0.0])
+            torque = ti.Vector([0.0, 0.0, 0.0])
+            p_walls = 0.0
+            f_z = 0.0
+            if ti.static(self.vertical):
+                walls = self._wall_forces_3d(r, i, x, v, w, mu)
+                force = ti.Vector([walls[0], walls[1]])
+                torque = ti.Vector([walls[2], walls[3], walls[4]])
+                f_z = walls[5]
+                p_walls = walls[6]
+            else:
+                walls = self._wall_forces(r, i, x, v, w[2], mu, self.f[r, i], self.tz[r, i])
+                force = ti.Vector([walls[0], walls[1]])
+                torque[2] = walls[2]
+                p_walls = walls[3]
+            plate = self._plate_forces(r, i, x, v, mu, shared, f_z)
             load, f_gravity, f_drive = plate[0], plate[1], plate[2]
             f_roll = ti.Vector([plate[3], plate[4]])
             # 2. kick
             v_star = v + (dt / m) * (force + f_roll + ti.Vector([f_gravity + f_drive, 0.0]))
-            w[2] += dt * walls[2] / self.inertia
+            if ti.static(self.vertical):
+                w[0] += dt * torque[0] / self.inertia
+                w[1] += dt * torque[1] / self.inertia
+            w[2] += dt * torque[2] / self.inertia
             v_mid = 0.5 * (v + v_star)
             # 3. substrate projection (MODEL.md 3.2)
             res = project(v_star, w, self.rolling[r, i], mu[0], mu[1], load, m, self.inertia,
@@ -658,11 +823,14 @@ class Simulation:
             w_new = ti.Vector([res[2], res[3], w[2]])
             e_before = 0.5 * m * v_star.dot(v_star) + 0.5 * self.inertia * (w[0] * w[0] + w[1] * w[1])
             e_after = 0.5 * m * v_new.dot(v_new) + 0.5 * self.inertia * (w_new[0] * w_new[0] + w_new[1] * w_new[1])
-            out = ti.Vector([f_drive * v_mid[0] * dt, f_gravity * v_mid[0] * dt, walls[3] * dt,
+            out = ti.Vector([f_drive * v_mid[0] * dt, f_gravity * v_mid[0] * dt, p_walls * dt,
                              e_before - e_after, -f_roll.dot(v_mid) * dt, 0.0])
             self.rolling[r, i] = ti.cast(res[4], ti.i32)
             self.f[r, i] = ti.Vector([0.0, 0.0])
             self.tz[r, i] = 0.0
+            if ti.static(self.vertical):
+                self.th[r, i] = ti.Vector([0.0, 0.0])
+                self.fz[r, i] = 0.0
             # 4. drift, guards, absorption, list check
             out[5] = self._drift_and_guards(r, i, sp, x, v_new, w_new, e_after)
         return out
@@ -701,12 +869,8 @@ class Simulation:
         if self.nl.need_rebuild[r] == 1:
             self.nl.build_serial(r)
         pair_books = ti.Vector([0.0, 0.0])
-        if ti.static(self.half_list):
-            for i in range(self.N):
-                pair_books += self._scatter(r, i)
-        else:
-            for i in range(self.N):
-                pair_books += self._gather(r, i)
+        for i in range(self.N):
+            pair_books += self._pairs_of(r, i)
         sphere_books = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         shared = self._replica_factors(r, t)
         for i in range(self.N):
@@ -761,7 +925,7 @@ class Simulation:
             self.nl.need_rebuild[r] = 0
         for r, i in ti.ndrange(self.R, self.N):
             if self.guards.err[r] == 0:
-                self._add_books(r, self._gather(r, i), ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+                self._add_books(r, self._pairs_of(r, i), ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
         t = ti.cast(step, ti.f64) * self.dt
         for r, i in ti.ndrange(self.R, self.N):
             if self.guards.err[r] == 0:

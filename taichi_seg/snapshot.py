@@ -34,6 +34,9 @@ class Snapshot:
         work_gravity: (R,) [J] work done by gravity along the hill's slopes since t = 0.
         dissipation: channel -> (R,) [J], cumulative since t = 0 (see DISSIPATION_CHANNELS).
         initial_energy: (R,) [J] kinetic + elastic energy when the books were last reset.
+        load_lifts: (R,) int, with contact.vertical_friction only (else None): sphere-steps since
+            the books were reset at which the contacts' upward friction exceeded the substrate
+            load, which was then held at zero (MODEL.md 4.3; the hop is not followed).
     """
 
     time: float
@@ -50,6 +53,7 @@ class Snapshot:
     work_gravity: np.ndarray
     dissipation: dict = field(default_factory=dict)
     initial_energy: np.ndarray | None = None
+    load_lifts: np.ndarray | None = None
 
     @property
     def n_replicas(self) -> int:
@@ -93,6 +97,8 @@ class Snapshot:
             out[f"dissipation_{c}"] = self.dissipation[c]
         if self.initial_energy is not None:
             out["initial_energy"] = self.initial_energy
+        if self.load_lifts is not None:
+            out["load_lifts"] = self.load_lifts
         return out
 
     @classmethod
@@ -107,4 +113,5 @@ class Snapshot:
             work_gravity=np.asarray(a["work_gravity"]),
             dissipation={c: np.asarray(a[f"dissipation_{c}"]) for c in DISSIPATION_CHANNELS},
             initial_energy=np.asarray(a["initial_energy"]) if "initial_energy" in a else None,
+            load_lifts=np.asarray(a["load_lifts"]) if "load_lifts" in a else None,
         )

@@ -8,7 +8,7 @@ stiffness and damping and the sphere's full mass (the wall does not move in the 
 
 import taichi as ti
 
-from .contact import contact_force
+from .contact import contact_force, contact_force_3d
 
 
 @ti.func
@@ -32,3 +32,14 @@ def wall_force(dist, axis: ti.template(), sign: ti.template(), v, wz, radius, k_
     """
     normal = ti.Vector([sign if axis == 0 else 0.0, sign if axis == 1 else 0.0])
     return contact_force(dist * normal, v, wz, radius, radius, k_wall, gamma_wall, mass, nu)
+
+
+@ti.func
+def wall_force_3d(dist, axis: ti.template(), sign: ti.template(), v, w, radius, k_wall, gamma_wall, mass, nu):
+    """As :func:`wall_force` with friction on the full slip of the contact point (MODEL.md 4.3).
+
+    ``w`` is the sphere's spin vec3 [rad/s]. Returns vec9 as :func:`.contact.contact_force_3d`:
+    ``(F_x, F_y, tau_x, tau_y, tau_z, F_z, P_normal, P_tangential, delta)``.
+    """
+    normal = ti.Vector([sign if axis == 0 else 0.0, sign if axis == 1 else 0.0])
+    return contact_force_3d(dist * normal, v, w, radius, radius, k_wall, gamma_wall, mass, nu)
