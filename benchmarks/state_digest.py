@@ -11,8 +11,10 @@ with parallel atomics, so only its state arrays are digested.
     python benchmarks/state_digest.py --out before.json       # on the old engine
     python benchmarks/state_digest.py --compare before.json   # on the new one: exit 1 if any differ
 
-``--set key=value`` applies overrides (e.g. ``contact.vertical_friction=false``). The JIT
-targets the host CPU, so digests are comparable only on one machine (recorded as ``host``).
+``--systems c2`` runs one system only. ``--set key=value`` applies overrides (e.g.
+``contact.vertical_friction=false``). The JIT targets the host CPU, so digests are comparable only
+on one machine (recorded as ``host``). tests/test_vertical_friction.py compares the C2 digests of
+400 steps with those of the engine before issue 22 (tests/data).
 """
 
 from __future__ import annotations
@@ -86,6 +88,7 @@ def digest(system: str, mode: str, steps: int, overrides: dict) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--systems", default=",".join(SYSTEMS), help="comma-separated subset of c2,c1")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--out", type=Path)
     ap.add_argument("--compare", type=Path)
@@ -94,7 +97,7 @@ def main(argv=None) -> int:
 
     overrides = dict(parse_override(s) for s in args.set)
     result = {"host": host_id(), "overrides": overrides, "digests": {}}
-    for system in SYSTEMS:
+    for system in args.systems.split(","):
         for mode in MODES:
             result["digests"][f"{system}/{mode}"] = digest(system, mode, args.steps, overrides)
     text = json.dumps(result, indent=1)
