@@ -33,7 +33,7 @@ def test_option_is_validated_and_off_by_default():
 # ---- a rolling sphere into a wall (MODEL.md 4.3, the wall impulse) --------------------------------
 @pytest.mark.parametrize("nu_w", [0.02, 0.03])
 def test_wall_impact_takes_the_coulomb_spin(nu_w):
-    """MODEL.md 4.3: a sphere rolling at V into a wall head-on slips vertically at V on it; with
+    """T14 (MODEL.md 4.3): a sphere rolling at V into a wall head-on slips vertically at V on it; with
     nu_w below gamma_S / omega_0 = ln(1/e)/pi = 0.034 the cap binds through the contact, so the
     impact takes R dw_y / V = (5/2) nu_w (1 + e) of the rolling spin (e as measured). A
     frictionless substrate isolates the wall (otherwise sliding friction also turns the sphere
@@ -56,7 +56,7 @@ def test_wall_impact_takes_the_coulomb_spin(nu_w):
 
 
 def test_wall_bounce_then_slide_leaves_faster_with_vertical_friction():
-    """MODEL.md 4.3 (and 5, T8): after the slide a sphere that hit a wall rolling at V rolls back
+    """T15 (MODEL.md 4.3, and 5, T8): after the slide a sphere that hit a wall rolling at V rolls back
     at v_f = (2 - 5e - 5 nu_w (1+e)) V / 7, where without vertical friction it is (2 - 5e) V / 7
     (T8 in test_contact; e = 0.9, nu_w = 0.02: -0.3843 V against -0.3571 V, 7.6 % faster).
     Tolerance 0.5 % of V: the substrate also acts during the contact while the load is not lifted
@@ -77,7 +77,7 @@ def test_wall_bounce_then_slide_leaves_faster_with_vertical_friction():
 
 # ---- two spheres pressed together, spinning the same way (MODEL.md 4.3, the rolling pair) --------
 def test_pressed_pair_spin_decays_at_nu_f_n_r_over_i():
-    """MODEL.md 4.3: two touching spheres turning the same way about the axis normal to their line
+    """T16 (MODEL.md 4.3): two touching spheres turning the same way about the axis normal to their line
     of centres (as when they roll together along it) rub vertically at 2 R w; pressed together by
     F_N, each spin decays at nu F_N R / I while they slip. Two spheres against the left wall of a
     plate tilted to sin(theta) = 0.0995 (frictionless substrate, frictionless wall, no drive):
@@ -108,7 +108,7 @@ def test_pressed_pair_spin_decays_at_nu_f_n_r_over_i():
 
 # ---- an oblique contact: what is conserved, and the books (MODEL.md 4.3, T9) ---------------------
 def test_oblique_contact_conserves_lz_and_closes_the_books():
-    """MODEL.md 4.3 (T9 with spins about all three axes, nu = 0.3, frictionless substrate): linear
+    """T17 (MODEL.md 4.3; T9 with spins about all three axes, nu = 0.3, frictionless substrate): linear
     momentum to round-off, L_z = sum m (x v_y - y v_x) + I w_z to 1e-3 (the lever arm is R while
     the centres are d - delta apart), the difference of the partners' horizontal spins to
     round-off (the contact gives both the same torque), and energy: initial = final + dissipation
@@ -139,7 +139,7 @@ def test_oblique_contact_conserves_lz_and_closes_the_books():
 
 # ---- modes ------------------------------------------------------------------------------------------
 def test_option_off_is_bit_identical_to_the_engine_before_it():
-    """MODEL.md 4.3: with the option false the step is the EPL's, to the bit. The state digests of
+    """T18 (MODEL.md 4.3): with the option false the step is the EPL's, to the bit. The state digests of
     benchmarks/state_digest.py (C2, 2 x 60 spheres with spins about every axis, 400 driven steps)
     in all three CPU modes equal those recorded from the engine at 2363d7a (tests/data). The JIT
     targets the host CPU, so the comparison is made only on the CPU that recorded them."""
@@ -154,7 +154,7 @@ def test_option_off_is_bit_identical_to_the_engine_before_it():
 
 
 def test_cpu_modes_agree_with_the_option_on():
-    """MODEL.md 4.3 with section 7's modes: "replicas" equals "serial" to the bit and "particles"
+    """T18 (MODEL.md 4.3 with section 7's modes): "replicas" equals "serial" to the bit and "particles"
     (full list, other summation order) within 1e-9 m over 0.01 s of a dense driven C1 patch with
     spins about every axis; the books and the lift counts agree too."""
     mod = _digest_module()
