@@ -111,3 +111,14 @@ def test_oblique_collision():
 @needs_lmp
 def test_rolling_into_wall():
     _check(C.into_wall())
+
+
+@needs_lmp
+def test_vertical_friction_matches_lammps_full_3d():
+    """MODEL.md 4.3: with contact.vertical_friction our rolling collisions (wall, nu_w = 0.02 and
+    mu_k; pair head-on) agree with LAMMPS's full 3D friction within 1 % of V in the spins after the
+    impact and the rolling speeds after the slide (measured <= 0.3 %), and without it they differ
+    by at least 2 % of V (measured 3-11 %)."""
+    rows = C.vertical_friction()
+    _check(rows)
+    assert sum(r.min_diff is not None for r in rows) == len(rows) // 2

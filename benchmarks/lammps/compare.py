@@ -30,6 +30,11 @@ def _fmt(v) -> str:
     return "-" if v is None else f"{v:.7g}"
 
 
+def _tol(r) -> str:
+    """The tolerance column: ``|ours - LAMMPS| <= tol``, or ``>= min_diff`` for a row that must differ."""
+    return f"{r.tol:.2g}" if r.min_diff is None else f">= {r.min_diff:.2g}"
+
+
 def print_table(rows, out=sys.stdout) -> None:
     """Rows as a Markdown table."""
     print("| case | quantity | unit | ours | LAMMPS | analytic | ours-LAMMPS | tol | ok |", file=out)
@@ -37,7 +42,7 @@ def print_table(rows, out=sys.stdout) -> None:
     for r in rows:
         diff = "-" if r.ours is None or r.lammps is None else f"{r.ours - r.lammps:.2e}"
         print(f"| {r.case} | {r.quantity} | {r.unit} | {_fmt(r.ours)} | {_fmt(r.lammps)} | {_fmt(r.analytic)} "
-              f"| {diff} | {r.tol:.2g} | {'yes' if r.ok() else 'NO'} |", file=out)
+              f"| {diff} | {_tol(r)} | {'yes' if r.ok() else 'NO'} |", file=out)
 
 
 def lammps_version() -> str:

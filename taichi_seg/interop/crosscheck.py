@@ -13,7 +13,8 @@ convention through the (7/5) mu_r mapping. Single-sphere cases put one smooth an
 far apart in the same run. Collision cases with an analytic row switch the sphere-sphere or
 sphere-wall tangential friction off in both codes, because LAMMPS's tangential slip includes the
 vertical slip of rolling spins that the EPL model leaves out (see the lammps module); the rows
-"with friction" show what that difference does.
+"with friction" show what that difference does, and :func:`vertical_friction` compares them with
+our ``contact.vertical_friction`` on (MODEL.md 4.3).
 """
 
 from __future__ import annotations
@@ -36,7 +37,9 @@ class Row:
     """One compared quantity.
 
     ``tol`` is the largest accepted |ours - LAMMPS| (absolute, in ``unit``); ``tol_analytic`` the
-    largest accepted |code - analytic| (``tol`` when None); ``note`` says what they cover.
+    largest accepted |code - analytic| (``tol`` when None); ``min_diff``, when set, the smallest
+    accepted |ours - LAMMPS| (a row that shows a model difference: it must be seen); ``note`` says
+    what they cover.
     """
 
     case: str
@@ -48,11 +51,14 @@ class Row:
     tol: float
     note: str = ""
     tol_analytic: float | None = None
+    min_diff: float | None = None
 
     def ok(self) -> bool:
         ok = True
         if self.ours is not None and self.lammps is not None:
             ok &= abs(self.ours - self.lammps) <= self.tol
+            if self.min_diff is not None:
+                ok &= abs(self.ours - self.lammps) >= self.min_diff
         tol_a = self.tol if self.tol_analytic is None else self.tol_analytic
         for v in (self.ours, self.lammps):
             if v is not None and self.analytic is not None:
@@ -304,6 +310,86 @@ def into_wall(codes=CODES, v: float = 0.1) -> list[Row]:
     return rows
 
 
+# ---- contact.vertical_friction: the full 3D friction, as LAMMPS has it (MODEL.md 4.3) ------------
+_VF_NOTE = "codes 1 % of V with the option on (measured <= 0.4 %); off must differ by >= 2 % of V"
+
+
+def _after_contact(frames, touching) -> dict:
+    """The first frame after the frames where ``touching(frame)`` held."""
+    seen = False
+    for f in frames:
+        if touching(f):
+            seen = True
+        elif seen:
+            return f
+    raise ValueError("no contact ended in the run")
+
+
+def _vf_rows(case: str, quantities, on: dict, off: dict, lammps: dict | None, analytic: dict) -> list[Row]:
+    rows = []
+    for q in quantities:
+        ref = None if lammps is None else lammps[q]
+        a = analytic.get(q)
+        rows.append(Row(f"{case} (option on)", q, "-", on[q], ref, a, tol=0.01, tol_analytic=0.01 if a is None
+                        else analytic["tol"], note=_VF_NOTE))
+        rows.append(Row(f"{case} (option off)", q, "-", off[q], ref, None, tol=math.inf, min_diff=0.02,
+                        note="EPL model: no friction on the vertical slip"))
+    return rows
+
+
+def vertical_friction(codes=CODES, v: float = 0.1) -> list[Row]:
+    """Collisions of rolling spheres with the full 3D friction (``contact.vertical_friction``):
+    ours with the option on against LAMMPS (whose slip is always 3D) within 1 % of V, ours with it
+    off differing by at least 2 % of V. A sphere rolling at V into the right wall (nu_w = 0.02,
+    Coulomb-limited, analytic MODEL.md 4.3: R w_y / V = 1 - (5/2) nu_w (1+e) after the impact,
+    v_f = (2 - 5e - 5 nu_w (1+e)) V / 7 after the slide; and nu_w = mu_k, viscous-limited), and
+    into a resting sphere head-on (nu_k = mean mu_k). Spins are read in the first frame (every 20
+    steps) after the contact; velocities at the end, once both roll."""
+    rows = []
+    base = dict(drive__amplitude=0.0, species__smooth__mu_r=0.0, species__rough__mu_r=0.0)
+    for nu_w in (0.02, "species"):
+        res = {}
+        for on in (False, True):
+            p = base_params(**base, contact__wall_friction=nu_w, contact__vertical_friction=on)
+            r, e = p.spheres.radius, p.contact.restitution
+            pos = np.array([[p.box.length - r - 0.1 * p.spheres.diameter, 0.5 * p.box.width]])
+            vel = np.array([[v, 0.0]])
+            want = codes if on else tuple(c for c in codes if c == "ours")
+            out = run_both(p, pos, [0], vel, _rolling_omega(vel, r), [True], n_steps=_steps(p, 0.06), every=20,
+                           codes=want)
+            for code, frames in out.items():
+                f = _after_contact(frames, lambda f: f["position"][0, 0] > p.box.length - r)
+                res[(code, on)] = {"R w_y / V after the impact": f["angular_velocity"][0, 1] * r / v,
+                                   "v_f / V": frames[-1]["velocity"][0, 0] / v}
+        analytic = {}
+        if nu_w == 0.02:
+            analytic = {"R w_y / V after the impact": 1 - 2.5 * nu_w * (1 + e),
+                        "v_f / V": (2 - 5 * e - 5 * nu_w * (1 + e)) / 7, "tol": 0.005}
+        if ("ours", True) in res:
+            rows += _vf_rows(f"rolling into a wall, nu_w = {nu_w}", list(res[("ours", True)]), res[("ours", True)],
+                             res[("ours", False)], res.get(("lammps", True)), analytic)
+    res = {}
+    for on in (False, True):
+        p = base_params(**base, contact__vertical_friction=on)
+        r, d = p.spheres.radius, p.spheres.diameter
+        want = codes if on else tuple(c for c in codes if c == "ours")
+        x0, y0 = 0.4 * p.box.length, 0.5 * p.box.width
+        pos = np.array([[x0, y0], [x0 + 1.1 * d, y0]])
+        vel = np.array([[v, 0.0], [0.0, 0.0]])
+        out = run_both(p, pos, [0, 0], vel, _rolling_omega(vel, r), [True, True], n_steps=_steps(p, 0.07),
+                       every=20, codes=want)
+        for code, frames in out.items():
+            f = _after_contact(frames, lambda f: np.linalg.norm(f["position"][1] - f["position"][0]) < d)
+            res[(code, on)] = {"R w1_y / V after the impact": f["angular_velocity"][0, 1] * r / v,
+                               "R w2_y / V after the impact": f["angular_velocity"][1, 1] * r / v,
+                               "v1_f / V": frames[-1]["velocity"][0, 0] / v,
+                               "v2_f / V": frames[-1]["velocity"][1, 0] / v}
+    if ("ours", True) in res:
+        rows += _vf_rows("head-on rolling collision, nu_k = mean", list(res[("ours", True)]), res[("ours", True)],
+                         res[("ours", False)], res.get(("lammps", True)), {})
+    return rows
+
+
 # ---- the C1 tray ----------------------------------------------------------------------------------
 def c1_initial_state(params: Params, n: int = 2000, spacing: float = 4.2e-3, speed: float = 0.05, seed: int = 1):
     """C1's start: a hexagonal lattice (as the LAMMPS reference deck's mk_c1_data.py, benchmarks/lammps/),
@@ -383,4 +469,4 @@ def c1_tray(codes=CODES, n_steps: int = 4000, every: int = 200, sphere_friction=
 
 
 #: The small cases (single spheres and pairs), in table order.
-SMALL_CASES = (rolling_deceleration, slide_to_roll, shaken_floor, head_on, oblique, into_wall)
+SMALL_CASES = (rolling_deceleration, slide_to_roll, shaken_floor, head_on, oblique, into_wall, vertical_friction)

@@ -43,7 +43,9 @@ Limits of the mapping (why the codes can differ):
   friction force with a torque on the rolling spins. The EPL model leaves exactly this force out
   (MODEL.md 4.2, "not included"), so collisions of rolling spheres differ unless the pair and wall
   tangential friction is switched off in both codes (``sphere_friction = 0``,
-  ``wall_friction = 0``), which the comparisons do for their analytic rows.
+  ``wall_friction = 0``), which the comparisons do for their analytic rows. Our
+  ``contact.vertical_friction = true`` (MODEL.md 4.3) adds that force, and then the codes agree
+  with friction on (``crosscheck.vertical_friction``).
 - The floor is a spring: a sphere sits mg/k_f below R and vertical forces in collisions change the
   normal load N; our model has N = m g exactly.
 - Time integration: velocity Verlet (``nve/sphere``) against our symplectic Euler with a
