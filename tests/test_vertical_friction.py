@@ -175,3 +175,18 @@ def test_cpu_modes_agree_with_the_option_on():
     assert np.abs(a.angular_velocity - c.angular_velocity).max() < 1e-6
     assert c.dissipation["tangential"] == pytest.approx(a.dissipation["tangential"], rel=1e-6)
     assert np.abs(a.energy_residual).max() < 1e-2 * a.total_dissipation.min()
+
+
+def test_lift_count_survives_a_checkpoint():
+    """MODEL.md 4.3: the lift count is part of the state (get_state / load_state), so a resumed run
+    continues it; reset_energy_books restarts it with the books."""
+    p = frictionless({"contact.vertical_friction": True, "contact.wall_friction": 0.02})
+    r, length = p.spheres.radius, p.box.length
+    a = single(p, (length - r - 1e-5, 0.05), v=(0.1, 0.0), w=rolling_spin((0.1, 0.0), r))
+    a.run(0.003)
+    state = a.get_state()
+    b = single(p, (0.05, 0.05))
+    b.load_state(state)
+    assert b.snapshot().load_lifts[0] == a.snapshot().load_lifts[0] > 0
+    b.reset_energy_books()
+    assert b.snapshot().load_lifts[0] == 0
