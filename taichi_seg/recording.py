@@ -255,8 +255,12 @@ class _Session:
         meta = {"step": int(self.sim.step_count), "time": float(self.sim.time), "n_rows": len(self.rows),
                 "n_snapshots": len(self.snaps), "wall_seconds": self.wall()}
         path = self.folder.write_checkpoint(self.sim.get_state(), meta)
+        extra = {}
+        lifts = self.sim.load_lifts()
+        if lifts is not None:  # contact.vertical_friction (MODEL.md 4.3): per replica, since driving began
+            extra["load_lifts"] = [int(n) for n in lifts]
         self.folder.write_manifest(checkpoint=f"{CHECKPOINTS}/{path.name}", progress_time=float(self.sim.time),
-                                   wall_seconds=self.wall())
+                                   wall_seconds=self.wall(), **extra)
         self.last_checkpoint = self.last_heartbeat = _time.perf_counter()
 
     def heartbeat(self) -> None:

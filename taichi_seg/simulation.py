@@ -411,7 +411,7 @@ class Simulation:
         out["initial_energy"] = np.asarray(self._initial_energy, dtype=np.float64)
         out["shape"] = np.asarray([self.R, self.N, self.nl.nbr_cap], dtype=np.int64)
         if self.vertical:
-            out["load_lifts"] = self.lifts.to_numpy().astype(np.int64)
+            out["load_lifts"] = self.load_lifts()
         return out
 
     def load_state(self, state: dict) -> None:
@@ -459,8 +459,15 @@ class Simulation:
             work_drive=books[:, _B_DRIVE].copy(), work_gravity=books[:, _B_GRAVITY].copy(),
             dissipation={c: books[:, _B_NORMAL + i].copy() for i, c in enumerate(DISSIPATION_CHANNELS)},
             initial_energy=self._initial_energy.copy(),
-            load_lifts=self.lifts.to_numpy().astype(np.int64) if self.vertical else None,
+            load_lifts=self.load_lifts(),
         )
+
+    def load_lifts(self) -> np.ndarray | None:
+        """(R,) int: sphere-steps since the books' last reset at which the contacts' upward friction
+        exceeded the substrate load (held at zero then; MODEL.md 4.3), or None without
+        contact.vertical_friction."""
+        self._check_alive()
+        return self.lifts.to_numpy().astype(np.int64) if self.vertical else None
 
     def _elastic_energy(self, x: np.ndarray, active: np.ndarray) -> np.ndarray:
         """Spring energy (1/2) k delta^2 of every pair and wall contact now, (R,) [J]."""
