@@ -8,7 +8,9 @@ twin), following MODEL.md section 7 in the frame co-moving with the plate (secti
 
 1. forces at t_n from x_n, v_n, w_n: pairs (Verlet list) -> F, tau_z; walls; slope ``-m g sin``;
    pseudo-force ``+m A w^2 sin(w t_n)``; rolling friction (rolling spheres only, section 3.3);
-2. ``v* = v + dt F/m``; ``w_z += dt tau_z / I`` (w_x, w_y unchanged);
+   with ``contact.vertical_friction`` (section 4.3) pairs and walls also give horizontal-axis
+   torques and a vertical force F_z that lightens the load (held >= 0, counted in ``lifts``);
+2. ``v* = v + dt F/m``; ``w_z += dt tau_z / I`` (w_x, w_y unchanged, except by the torques of 4.3);
 3. substrate projection (section 3.2) -> v_{n+1}, w_x, w_y, rolling flag;
 4. ``x_{n+1} = x_n + dt v_{n+1}``; periodic wrap; absorbing right wall; guards; list check.
 
