@@ -75,6 +75,37 @@ def test_wall_bounce_then_slide_leaves_faster_with_vertical_friction():
     assert abs(s.energy_residual[0]) < 1e-3 * e0
 
 
+# ---- a rolling sphere into a resting one (MODEL.md 4.3, the pair impulse) ------------------------
+def test_rolling_pair_impact_gives_the_target_backspin():
+    """T7 with the option (MODEL.md 4.3): head-on at V, nu_k = 0.1, the vertical slip V at the
+    contact costs the striker rolling spin and gives the target as much backspin (equal torques),
+    at most the viscous (1 - e^{5/2})/2 = 0.116 V/R each (measured 0.106 on a frictionless
+    substrate, ~0.09 here where the substrate also turns them); then each slides back to rolling
+    at (5 v' + 2 R w_y')/7 with v', w' as the contact ends (MODEL.md 3.2), i.e. 0.288 V and
+    0.651 V against T7's 0.318 V and 0.682 V without vertical friction (measured as the contact
+    ends: R w_y'/V = 0.892 and -0.085)."""
+    big_v = 0.10
+    p = flat({"species.smooth.mu_r": 0.0, "contact.vertical_friction": True})
+    r = p.spheres.radius
+    sim = pair(p, (0.1 - D - 1e-5, 0.05), (0.1, 0.05), (big_v, 0.0), (0.0, 0.0),
+               w1=rolling_spin((big_v, 0.0), r), rolling=(True, True))
+    while np.linalg.norm(np.subtract(*sim.snapshot().position[0])) >= D:  # approach
+        sim.step(1)
+    while np.linalg.norm(np.subtract(*sim.snapshot().position[0])) < D:  # contact
+        sim.step(1)
+    s = sim.snapshot()
+    v_after, rw_after = s.velocity[0, :, 0] / big_v, s.angular_velocity[0, :, 1] * r / big_v
+    assert 0.06 < 1 - rw_after[0] < 0.116 and -0.116 < rw_after[1] < -0.06
+    sim.run(0.15)
+    s = sim.snapshot()
+    assert s.rolling[0].all()
+    v_f = s.velocity[0, :, 0] / big_v
+    # exact once apart: the substrate's impulse conserves m v + (I/R) w_y (measured to 1e-9)
+    assert v_f == pytest.approx((5 * v_after + 2 * rw_after) / 7, abs=1e-6)
+    e = p.contact.restitution
+    assert v_f[0] < (2 + 2.5 * (1 - e)) / 7 - 0.02 and v_f[1] < 2.5 * (1 + e) / 7 - 0.02
+
+
 # ---- two spheres pressed together, spinning the same way (MODEL.md 4.3, the rolling pair) --------
 def test_pressed_pair_spin_decays_at_nu_f_n_r_over_i():
     """T16 (MODEL.md 4.3): two touching spheres turning the same way about the axis normal to their line
