@@ -77,7 +77,7 @@ def test_wall_bounce_then_slide_leaves_faster_with_vertical_friction():
 
 # ---- a rolling sphere into a resting one (MODEL.md 4.3, the pair impulse) ------------------------
 def test_rolling_pair_impact_gives_the_target_backspin():
-    """T7 with the option (MODEL.md 4.3): head-on at V, nu_k = 0.1, the vertical slip V at the
+    """T19 (MODEL.md 4.3; T7 with the option): head-on at V, nu_k = 0.1, the vertical slip V at the
     contact costs the striker rolling spin and gives the target as much backspin (equal torques),
     at most the viscous (1 - e^{5/2})/2 = 0.116 V/R each (measured 0.106 on a frictionless
     substrate, ~0.09 here where the substrate also turns them); then each slides back to rolling
