@@ -112,7 +112,8 @@ def test_pressed_pair_spin_decays_at_nu_f_n_r_over_i():
     of centres (as when they roll together along it) rub vertically at 2 R w; pressed together by
     F_N, each spin decays at nu F_N R / I while they slip. Two spheres against the left wall of a
     plate tilted to sin(theta) = 0.0995 (frictionless substrate, frictionless wall, no drive):
-    F_N = m g sin(theta) from the outer sphere. 1 %: F_N settles within a few t_c."""
+    F_N = m g sin(theta) from the outer sphere. The start is the static equilibrium, so F_N is
+    exact and so is the rate (measured 120.51 rad/s^2, relative error 1e-12; held to 1e-6)."""
     tan_l, nu = 0.1, 0.1
     p = frictionless({"contact.vertical_friction": True, "contact.sphere_friction": nu,
                       "contact.wall_friction": 0.0, "hill.height": 0.1 * 0.5 * 0.2873}, config="c2")
@@ -132,7 +133,7 @@ def test_pressed_pair_spin_decays_at_nu_f_n_r_over_i():
     spins = np.array(spins)
     assert np.array_equal(spins[:, 0], spins[:, 1]), "both partners take the same torque"
     rate = np.polyfit(times, spins[:, 0], 1)[0]
-    assert rate == pytest.approx(nu * f_n * r / inertia, rel=0.01)
+    assert rate == pytest.approx(nu * f_n * r / inertia, rel=1e-6)
     assert spins[-1, 0] < 0, "still slipping at the end of the fit"
     assert sim.snapshot().load_lifts[0] == 0
 
