@@ -134,6 +134,11 @@ class ContactParams:
                f"must be true or false (got {self.vertical_friction!r})")
 
 
+#: Largest plate tilt [rad] (MODEL.md 3.5): the option is a small-angle model (the load is kept at
+#: m g cos(theta), an error of tilt^2 / 2 <= 5e-3).
+MAX_TILT = 0.1
+
+
 @dataclass(frozen=True)
 class SubstrateParams:
     """Sphere-substrate contact (MODEL.md section 3)."""
@@ -145,10 +150,20 @@ class SubstrateParams:
     sliding: bool = True
     #: Open choice 5 of MODEL.md section 12: apply rolling friction while sliding too (default no).
     rolling_friction_while_sliding: bool = False
+    #: A tilted plate (MODEL.md 3.5): the plate rises by tilt_x [rad] towards +x and tilt_y [rad]
+    #: towards +y; a level plate is 0 (the default). A small-angle option, |tilt| <= MAX_TILT.
+    tilt_x: float = 0.0
+    tilt_y: float = 0.0
 
     def __post_init__(self) -> None:
         _check(self.rolling_friction in ("deceleration", "force"), "substrate.rolling_friction",
                f'must be "deceleration" or "force" (got {self.rolling_friction!r})')
+        for key in ("tilt_x", "tilt_y"):
+            v = getattr(self, key)
+            _check(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                   and abs(v) <= MAX_TILT, f"substrate.{key}",
+                   f"must be an angle in [-{MAX_TILT}, {MAX_TILT}] rad (a slightly tilted plate, "
+                   f"MODEL.md 3.5; got {v!r})")
 
     @property
     def rolling_force_factor(self) -> float:
@@ -602,7 +617,7 @@ def read_toml(path: Path) -> dict[str, Any]:
 #: Keys a parameter file may leave out: options added after the file format was fixed, whose
 #: defaults leave the model as it was (a file written before they existed still loads).
 OPTIONAL_KEYS = ("hill.foot", "anatomy.edge_fill", "anatomy.edge_margin", "numerics.profile",
-                 "contact.vertical_friction")
+                 "contact.vertical_friction", "substrate.tilt_x", "substrate.tilt_y")
 
 
 def _missing_keys(tree: Mapping[str, Any]) -> list[str]:

@@ -162,6 +162,10 @@ class Simulation:
         self.sliding = bool(p.substrate.sliding)
         self.roll_factor = p.substrate.rolling_force_factor
         self.roll_always = bool(p.substrate.rolling_friction_while_sliding)
+        # a tilted plate (MODEL.md 3.5): the constant in-plane part of gravity, -m g sin(tilt) [N]
+        self.tilted = p.substrate.tilt_x != 0.0 or p.substrate.tilt_y != 0.0  # False compiles today's step
+        self.tilt_fx = -p.spheres.mass * GRAVITY * math.sin(p.substrate.tilt_x)
+        self.tilt_fy = -p.spheres.mass * GRAVITY * math.sin(p.substrate.tilt_y)
         self.nu_mean = p.contact.sphere_friction == "mean"
         self.nu_wall_species = p.contact.wall_friction == "species"
         self.vertical = bool(p.contact.vertical_friction)  # MODEL.md 4.3; False compiles today's step
@@ -820,6 +824,9 @@ class Simulation:
             f_roll = ti.Vector([plate[3], plate[4]])
             # 2. kick
             v_star = v + (dt / m) * (force + f_roll + ti.Vector([f_gravity + f_drive, 0.0]))
+            if ti.static(self.tilted):  # MODEL.md 3.5
+                v_star = v + (dt / m) * (force + f_roll + ti.Vector([f_gravity + f_drive + self.tilt_fx,
+                                                                     self.tilt_fy]))
             if ti.static(self.vertical):
                 w[0] += dt * torque[0] / self.inertia
                 w[1] += dt * torque[1] / self.inertia
@@ -834,6 +841,8 @@ class Simulation:
             e_after = 0.5 * m * v_new.dot(v_new) + 0.5 * self.inertia * (w_new[0] * w_new[0] + w_new[1] * w_new[1])
             out = ti.Vector([f_drive * v_mid[0] * dt, f_gravity * v_mid[0] * dt, p_walls * dt,
                              e_before - e_after, -f_roll.dot(v_mid) * dt, 0.0])
+            if ti.static(self.tilted):  # the tilt's work goes into the gravity book
+                out[1] += (self.tilt_fx * v_mid[0] + self.tilt_fy * v_mid[1]) * dt
             self.rolling[r, i] = ti.cast(res[4], ti.i32)
             self.f[r, i] = ti.Vector([0.0, 0.0])
             self.tz[r, i] = 0.0
