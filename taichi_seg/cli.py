@@ -4,7 +4,8 @@ Subcommands live in the modules of :data:`COMMAND_MODULES`; each module exposes
 ``add_subcommands(subparsers)`` and gives every parser it adds ``func=callable(args) -> int``.
 Errors that are the user's (``TaichiSegError``, bad files) print one line on stderr and exit 2;
 ``--debug`` shows the traceback instead. Ctrl-C exits 130 and SIGTERM 143 (128 + the signal), each
-with one line; running out of memory is one line too.
+with one line; running out of memory is one line too. A reader of stdout that leaves early
+(``taichi-seg list | head -1``) is not an error: exit 0, nothing on stderr.
 """
 
 from __future__ import annotations
@@ -54,13 +55,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)  # --help prints, then raises SystemExit(0)
+    except SystemExit as exc:
+        return _flushed(exc.code if isinstance(exc.code, int) else 2)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
     old = _install_sigterm()
     try:
-        return int(args.func(args) or 0)
+        # flushed here, not at the interpreter's exit: a block-buffered stdout whose reader has
+        # left (`taichi-seg list | head -1`, no PYTHONUNBUFFERED) fails inside this handler
+        return _flushed(int(args.func(args) or 0))
     except KeyboardInterrupt as exc:
         if isinstance(exc, Terminated):
             print("taichi-seg: terminated (SIGTERM)", file=sys.stderr)
@@ -68,12 +74,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("taichi-seg: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
-        # the reader of our stdout went away (`taichi-seg list | head`): not an error of ours;
-        # point stdout at /dev/null so that the interpreter's final flush stays quiet
-        try:
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        except (OSError, ValueError):
-            pass
+        if not _stdout_reader_left():
+            if args.debug:
+                raise
+            print("taichi-seg: error: broken pipe (not stdout: a helper process went away?)", file=sys.stderr)
+            return 2
+        _silence_stdout()
         return 0
     except MemoryError:
         if args.debug:
@@ -95,6 +101,39 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
+
+
+def _flushed(code: int) -> int:
+    """Flush stdout and return ``code``; 0 when stdout's reader has left (a pipe closed early)."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _silence_stdout()
+        return 0
+    except (OSError, ValueError):  # no stdout at all (closed, detached): nothing to say there
+        pass
+    return code
+
+
+def _stdout_reader_left() -> bool:
+    """Whether stdout is a pipe whose reading end is closed (POLLERR on its writing end)."""
+    try:
+        import select
+
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), 0)
+        return any(ev & select.POLLERR for _, ev in poller.poll(0))
+    except (AttributeError, OSError, ValueError):
+        return True  # cannot tell (no poll here): the usual cause is the reader of stdout
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that what is still buffered, and the interpreter's final
+    flush, go nowhere instead of raising into a closed pipe ("Exception ignored ...")."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 def _raise_terminated(signum, frame):

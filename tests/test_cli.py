@@ -5,6 +5,7 @@ checkpoint ends bit-identical (CPU, engine serial mode, one thread) to an uninte
 """
 
 import json
+import os
 import shutil
 import signal
 import subprocess
@@ -45,12 +46,16 @@ def test_list(main, capsys):
     assert "c1 " in out and "c2-light" in out and "--variant no-sliding" in out and "no-rolling-friction" in out
 
 
-def test_list_into_a_closed_pipe_is_quiet():
-    """`taichi-seg list | head -1`: the reader leaves early; no error line, exit 0."""
-    proc = _spawn(["list"])
+@pytest.mark.parametrize("argv", [["list"], ["--help"], ["list", "--help"]])
+def test_list_into_a_closed_pipe_is_quiet(argv):
+    """`taichi-seg list | head -1`: the reader leaves early; no error line, exit 0. In a user's
+    environment (issue 23, case 10): stdout block-buffered, no PYTHONUNBUFFERED, so the output is
+    still buffered when the command returns."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONUNBUFFERED", "PYTHONIOENCODING")}
+    proc = _spawn(argv, env=env)
     proc.stdout.close()   # the reader goes away before the first line is written
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 0 and "error" not in err
+    assert proc.returncode == 0 and err == "", err  # no "Exception ignored ... BrokenPipeError"
 
 
 def test_run_info_and_errors(main, capsys, tmp_path):
