@@ -10,15 +10,11 @@ from __future__ import annotations
 import sys
 
 from .errors import ConfigError, TaichiSegError
-from .params import PROFILE_HELP, PROFILES, parse_override, profile_overrides
+from .params import PROFILE_HELP, PROFILES, parse_overrides, profile_overrides
 
 
 def _overrides(items) -> dict:
-    out = {}
-    for text in items or ():
-        key, value = parse_override(text)
-        out[key] = value
-    return out
+    return parse_overrides(items, "--set")
 
 
 def _groups(text: str | None):
@@ -33,13 +29,24 @@ def _groups(text: str | None):
     return groups
 
 
-def _times(text: str | None):
+def _times(text: str | None, scenario: str, seconds: float | None):
+    """``--snapshot-times``: each within the run (0 to its driven time), or an error; a time
+    outside would be dropped without a word."""
     if text is None:
         return None
     try:
-        return [float(s) for s in text.split(",") if s.strip()]
+        times = [float(s) for s in text.split(",") if s.strip()]
     except ValueError:
         raise ConfigError(f"--snapshot-times must be comma-separated seconds, e.g. 60,360,960 (got {text!r})") from None
+    if seconds is None:
+        from .scenarios import load_scenario
+
+        seconds = load_scenario(scenario).seconds
+    for t in times:
+        if seconds > 0 and not 0 <= t <= seconds:
+            raise ConfigError(f"--snapshot-times: {t:g} s is outside the run (0 to {seconds:g} s driven); "
+                              f"give times within it, or a longer --seconds")
+    return times
 
 
 def movie_observers(movie: bool) -> list:
@@ -62,7 +69,8 @@ def cmd_run(args) -> int:
         args.scenario, seconds=args.seconds, replicas=args.replicas, seed=args.seed, variant=args.variant,
         overrides={**_overrides(args.set), **profile_overrides(args.profile)}, n_smooth=args.n_smooth,
         n_rough=args.n_rough, groups=_groups(args.groups),
-        out=args.out, arch=args.arch, threads=args.threads, snapshot_times=_times(args.snapshot_times),
+        out=args.out, arch=args.arch, threads=args.threads,
+        snapshot_times=_times(args.snapshot_times, args.scenario, args.seconds),
         snapshot_every=args.snapshot_every, sample_every=args.sample_every, equilibration=args.equilibration,
         checkpoint_every=args.checkpoint_every, progress=progress_wanted(args.quiet),
         observers=movie_observers(args.movie),

@@ -322,6 +322,15 @@ class Params:
         d = self.spheres.diameter
         _check(self.box.length > 3 * d and self.box.width > 3 * d, "box",
                f"must be at least 3 sphere diameters in each direction (d = {d} m)")
+        # the drive's pseudo-force alone, A w^2 per step (symplectic Euler: A w^2 dt^2 of motion),
+        # must not carry a resting sphere past the overlap guard in one step: such a run fails at
+        # its first step (an infinite Gamma, or a sphere through a wall), so it is refused here
+        step = self.drive.amplitude * self.drive.omega**2 * self.dt**2
+        limit = self.numerics.max_overlap * d
+        _check(math.isfinite(self.drive.gamma) and step <= limit, "drive.amplitude",
+               f"{self.drive.amplitude!r} m at {self.drive.frequency!r} Hz gives Gamma = {self.drive.gamma:.3g}, a "
+               f"drive that moves a sphere {step:.3g} m in one step of {self.dt:.3g} s, more than the "
+               f"{limit:.3g} m (numerics.max_overlap x d) the stability guard allows")
 
     # ---- derived quantities -------------------------------------------------------------------
     @property
@@ -436,12 +445,25 @@ class Params:
                 out[f.name] = dataclasses.asdict(value)
         return out
 
-    def with_overrides(self, overrides: Mapping[str, Any], source: str | None = None) -> "Params":
-        """A copy with dotted-key overrides applied (``{"species.rough.mu_r": 5e-3}``)."""
+    def with_overrides(self, overrides: Mapping[str, Any], source: str | None = None,
+                       origin: str | None = None) -> "Params":
+        """A copy with dotted-key overrides applied (``{"species.rough.mu_r": 5e-3}``).
+
+        ``source`` becomes the copy's :attr:`source`; ``origin`` is what an error names as the
+        overrides' source instead (``"--set"``, ``"--grid"``: the file was valid, the override
+        is not).
+        """
+        src = source or self.source
         tree = self.to_dict()
         for key, value in overrides.items():
-            _set_dotted(tree, key, value, source or self.source)
-        return params_from_dict(tree, source or self.source)
+            _set_dotted(tree, key, value, origin or src)
+        try:
+            return params_from_dict(tree, src)
+        except ConfigError as exc:
+            msg = str(exc)
+            if origin is None:
+                raise
+            raise ConfigError(f"{origin}: {msg[len(src) + 2:] if msg.startswith(src + ': ') else msg}") from None
 
 
 # ---- TOML loading ---------------------------------------------------------------------------------
@@ -659,6 +681,18 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, value
 
 
+def parse_overrides(items, option: str = "--set") -> dict[str, Any]:
+    """``{key: value}`` of repeated ``key=value`` options (:func:`parse_override`); a key given
+    twice is an error (the second would silently replace the first)."""
+    out: dict[str, Any] = {}
+    for text in items or ():
+        key, value = parse_override(text)
+        if key in out:
+            raise ConfigError(f"{option} gives {key} twice ({out[key]!r} and {value!r}); give each key once")
+        out[key] = value
+    return out
+
+
 #: Fields that may differ between the replicas of one Simulation (per-replica parameters).
 PER_REPLICA_KEYS = (
     "drive.amplitude",
@@ -727,6 +761,6 @@ __all__ = [
     "GRAVITY", "SMOOTH", "ROUGH", "ABSENT", "SPECIES_NAMES", "Params", "SpheresParams", "SpeciesParams",
     "ContactParams", "SubstrateParams", "DriveParams", "BoxParams", "HillParams", "NumericsParams", "AnatomyParams",
     "NumericsProfile", "PROFILES", "DEFAULT_PROFILE", "PROFILE_HELP", "profile_overrides",
-    "load_params", "params_from_dict", "parse_override", "shipped_configs", "config_path",
+    "load_params", "params_from_dict", "parse_override", "parse_overrides", "shipped_configs", "config_path",
     "PER_REPLICA_KEYS", "OPTIONAL_KEYS", "flat_dict", "check_replica_compatible", "replace",
 ]

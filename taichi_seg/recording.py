@@ -623,19 +623,32 @@ def summarize(path: str | Path) -> str:
     """A few lines describing a run folder (for ``taichi-seg info``)."""
     folder = RunFolder.open(Path(path))
     m = folder.manifest
-    lines = [f"run folder   {folder.path}",
-             f"scenario     {m['scenario']}" + (f" (variant {m['variant']})" if m.get("variant") else ""),
-             f"status       {_status(folder)}",
-             f"simulated    {float(m.get('progress_time') or 0.0):.2f} of {float(m['seconds']):.2f} s",
-             f"replicas     {m['replicas']} x {m['n_slots']} slots, seeds {_ranges(m['seeds'])}",
-             f"engine       {m.get('arch')} / {m.get('precision')} / mode {m.get('mode')}, dt {m.get('dt', 0):.3g} s",
-             f"wall time    {float(m.get('wall_seconds') or 0.0):.1f} s, started {m.get('start_time')}"
-             + (f", ended {m['end_time']}" if m.get("end_time") else ""),
-             f"revision     {m.get('git_revision')}"]
-    groups = m.get("groups") or []
-    if any(groups):
-        sizes = sorted({g.get("n0") for g in groups if g})
-        lines.append(f"groups       N0 = {', '.join(str(s) for s in sizes)}")
+    mpath = folder.path / MANIFEST
+
+    def number(key: str, default=None) -> float:
+        value = m.get(key, default)
+        value = default if value is None else value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise TaichiSegError(f"{mpath}: '{key}' must be a number (got {value!r})")
+        return float(value)
+
+    try:
+        lines = [f"run folder   {folder.path}",
+                 f"scenario     {m['scenario']}" + (f" (variant {m['variant']})" if m.get("variant") else ""),
+                 f"status       {_status(folder)}",
+                 f"simulated    {number('progress_time', 0.0):.2f} of {number('seconds'):.2f} s",
+                 f"replicas     {m['replicas']} x {m['n_slots']} slots, seeds {_ranges(m['seeds'])}",
+                 f"engine       {m.get('arch')} / {m.get('precision')} / mode {m.get('mode')}, "
+                 f"dt {number('dt', 0.0):.3g} s",
+                 f"wall time    {number('wall_seconds', 0.0):.1f} s, started {m.get('start_time')}"
+                 + (f", ended {m['end_time']}" if m.get("end_time") else ""),
+                 f"revision     {m.get('git_revision')}"]
+        groups = m.get("groups") or []
+        if any(groups):
+            sizes = sorted({g.get("n0") for g in groups if g})
+            lines.append(f"groups       N0 = {', '.join(str(s) for s in sizes)}")
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:  # a field missing or of another type
+        raise TaichiSegError(f"{mpath}: not what a run manifest holds ({type(exc).__name__}: {exc})") from None
     rows = folder.read_timeseries()
     if rows:
         t_end = rows[-1][0]

@@ -376,7 +376,13 @@ class RunFolder:
         Raises TaichiSegError (one line) if the folder cannot be made; leaves nothing behind then.
         """
         path = Path(path)
-        if path.exists() and (not path.is_dir() or any(path.iterdir())):
+        for p in (path, *path.parents):
+            if p.is_symlink() and not p.exists():
+                raise TaichiSegError(f"cannot create run folder {path}: {p} is a symlink that leads nowhere "
+                                     f"(a loop, or its target is missing)")
+        if path.exists() and not path.is_dir():
+            raise TaichiSegError(f"cannot create run folder {path}: it is a file, not a folder")
+        if path.exists() and any(path.iterdir()):
             raise TaichiSegError(f"run folder {path} already exists and is not empty")
         made = []
         try:

@@ -382,3 +382,44 @@ def test_resume_keeps_the_longer_consistent_history(tmp_path, capsys):
         assert folder.read_timeseries() == rows
     finally:
         folder.release()
+
+
+# ---- issue 23, cases 7-9: the remaining inputs -----------------------------------------------------
+def test_info_on_a_manifest_with_a_wrong_type_names_the_file(main, capsys, tmp_path):
+    run = _fake_run(tmp_path, status="completed")
+    m = json.loads((run / MANIFEST).read_text())
+    m["seconds"] = "abc"
+    (run / MANIFEST).write_text(json.dumps(m))
+    _one_line(main, ["info", str(run)], capsys, str(run / MANIFEST), "'seconds' must be a number (got 'abc')")
+
+
+@pytest.mark.parametrize("amplitude", ["1e308", "1e10"])
+def test_a_drive_that_overflows_is_refused_before_any_folder(main, capsys, tmp_path, amplitude):
+    """Case 8: Gamma = inf (1e308 m), or a drive that moves a resting sphere through the overlap
+    guard in one step (1e10 m): the run would fail at step 1; refused like other unphysical values."""
+    _one_line(main, ["run", "c2", "--set", f"drive.amplitude={amplitude}", "--out", str(tmp_path / "run"), *SHORT],
+              capsys, "--set: drive.amplitude", "in one step", "numerics.max_overlap")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_smaller_inputs_of_case_9(main, capsys, tmp_path):
+    never = str(tmp_path / "never")
+    # snapshot times outside the run are an error, not dropped without a word
+    _one_line(main, ["run", "c2", "--snapshot-times", "0.05,5", "--out", never, *SHORT], capsys,
+              "--snapshot-times: 5 s is outside the run (0 to 0.1 s driven)")
+    _one_line(main, ["run", "c2", "--snapshot-times", "-1", "--out", never, *SHORT], capsys, "-1 s is outside")
+    # an --out that is a file, or a symlink loop
+    (tmp_path / "file").write_text("")
+    _one_line(main, ["run", "c2", "--out", str(tmp_path / "file"), *SHORT], capsys, "is a file, not a folder")
+    (tmp_path / "loop").symlink_to(tmp_path / "loop")
+    _one_line(main, ["run", "c2", "--out", str(tmp_path / "loop"), *SHORT], capsys, "symlink that leads nowhere")
+    _one_line(main, ["run", "c2", "--out", str(tmp_path / "loop" / "sub"), *SHORT], capsys, "leads nowhere")
+    # --set errors name --set, not the config file they are applied to
+    err = _one_line(main, ["run", "c2", "--set", "drive.amplitude=a", "--out", never, *SHORT], capsys,
+                    "--set: drive.amplitude must be a number (got 'a')")
+    assert "c2.toml" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "loop"]
+    # render --fps 0 (it was taken as "real time")
+    run = _fake_run(tmp_path / "r", status="completed")
+    _one_line(main, ["render", str(run), "--fps", "0", "--format", "gif"], capsys, "--fps must be a positive")
+    assert not list(run.glob("movie*"))

@@ -10,6 +10,7 @@ from its ``snapshots.npz`` (format in docs/CONTRACT.md).
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import sys
@@ -283,6 +284,9 @@ def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int
         raise TaichiSegError(f"unknown format '{fmt}' (choose from {', '.join(FORMATS)})")
     if stride < 1:
         raise TaichiSegError(f"stride must be >= 1 (got {stride})")
+    if fps is not None and not (fps > 0 and math.isfinite(fps)):
+        raise TaichiSegError(f"--fps must be a positive number of frames per second (got {fps:g}); leave it "
+                             f"out for real time")
     params, replica_params, arrays = load_run(run_dir)
     n_replicas = arrays["position"].shape[1]
     if not 0 <= replica < n_replicas:
@@ -297,7 +301,7 @@ def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int
     order = order[np.argsort(times[order], kind="stable")][::stride]
     if order.size == 0:
         raise TaichiSegError(f"{run_dir}: no snapshots in the requested time range")
-    fps = fps or real_time_fps(times[order])
+    fps = real_time_fps(times[order]) if fps is None else fps
     out = Path(out) if out else default_output(run_dir, fmt, replica)
     label = f"replica {replica}" if n_replicas > 1 else None
     renderer = Renderer(params, capacity=arrays["position"].shape[2], backend=backend, arch=arch,

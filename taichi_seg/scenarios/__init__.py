@@ -461,7 +461,10 @@ def resolve(scenario: Scenario | str | Path, *, variant: str | None = None, seco
     # the cost, from the inputs alone, before any per-replica list, lattice or schedule exists
     from .. import limits
 
-    params = load_params(sc.config, all_overrides)  # raises ConfigError on a bad override, naming the key
+    # a bad override raises ConfigError naming the key, and the caller's overrides as its source
+    params = load_params(sc.config, {k: v for k, v in all_overrides.items() if k not in (overrides or {})})
+    if overrides:
+        params = params.with_overrides(overrides, origin="--set")
     n_slots = max(g.n_smooth + g.n_rough for g in base_groups)
     cost = limits.estimate(params, replicas=float(min(len(base_groups) * replicas, 10**300)), n_slots=n_slots,
                            seconds=float(seconds), equilibration=equilibration, sample_every=sample_every,
