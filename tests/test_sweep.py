@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 
 import numpy as np
 import pytest
@@ -205,3 +206,67 @@ def test_cli_sweep_threshold_calibrate(tmp_path, capsys):
     res = json.loads((tmp_path / "c.json").read_text())
     assert {"name", "how", "overrides", "misfit", "verdict"} <= set(res)
     assert main(["sweep", "c2", "--seconds", "0.1"]) == 2  # no --grid: one-line error
+
+
+# ---- issue 23, case 6: every axis value is checked as --set checks it, before anything runs -------
+_SWEEP = ["sweep", "c2", "--seeds", "1", "--seconds", "0.1", "--workers", "1", "--no-figures"]
+_CALIBRATE = ["calibrate", "c2", "--points", "2", "--seconds", "0.1", "--workers", "1"]
+
+
+@pytest.mark.parametrize("argv, needles", [
+    # the issue's reproduction: words for a number, and a key that drive.gamma (the default box) overrides
+    (_CALIBRATE + ["--choices", "drive.amplitude=a,b"], ("drive.amplitude (in --choices)", "drive.gamma")),
+    (_CALIBRATE + ["--fix", "drive.amplitude=0.02"], ("drive.amplitude (in --fix)", "drive.gamma")),
+    (_CALIBRATE + ["--choices", "species.smooth.mu_r=a,b"], ("--choices: species.smooth.mu_r must be a number",)),
+    (_CALIBRATE + ["--range", "species.smooth.mu_r=nan:0.02"], ("--range", "finite")),
+    (_CALIBRATE + ["--range", "species.smooth.mu_r=0.003:0.001"], ("--range", "reversed")),
+    (_CALIBRATE + ["--range", "species.smooth.mu_r=1e-3:2e-3", "--range", "species.smooth.mu_r=1e-3:3e-3"],
+     ("--range gives species.smooth.mu_r twice",)),
+    (_CALIBRATE + ["--fix", "hill.right_slope_factor=6", "--range", "hill.right_slope_factor=5:9"],
+     ("hill.right_slope_factor is given twice (in --fix and in --range)",)),
+    (_CALIBRATE + ["--range", "substrate.rolling_friction=0:1"], ("--range: substrate.rolling_friction",)),
+    (_SWEEP + ["--grid", "drive.amplitude=a,b"], ("--grid: drive.amplitude must be a number",)),
+    (_SWEEP + ["--grid", "drive.amplitude=nan,0.02"], ("--grid: drive.amplitude = nan", "finite")),
+    (_SWEEP + ["--grid", "drive.amplitude=0.03:0.01:3"], ("reversed",)),
+    (_SWEEP + ["--grid", "drive.gamma=0.12,0.14", "--set", "drive.amplitude=0.02"],
+     ("drive.amplitude (in --set) and drive.gamma (in --grid)",)),
+    (_SWEEP + ["--grid", "species.rough.mu_r=3e-3,5e-3", "--set", "species.rough.mu_r=4e-3"],
+     ("species.rough.mu_r is given twice (in --set and in --grid)",)),
+    (_SWEEP + ["--grid", "drive.gamma=0.12,0.14", "--set", "hill.height=1", "--set", "hill.height=2"],
+     ("--set gives hill.height twice",)),
+])
+def test_sweep_and_calibrate_check_every_axis_value(tmp_path, capsys, argv, needles):
+    from taichi_seg.cli import main
+
+    out = tmp_path / "out"
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("taichi-seg: error:") and len(err.strip().splitlines()) == 1, err
+    assert all(n in err for n in needles), err
+    assert not out.exists()  # refused before any folder or table.csv
+
+
+def test_a_point_with_amplitude_and_gamma_is_refused():
+    with pytest.raises(ConfigError, match="drive.gamma overrides the amplitude"):
+        resolve_point({"drive.gamma": 0.13, "drive.amplitude": 0.01}, load_params("c2"))
+
+
+# ---- issue 23, case 7: damaged sweep files are named, never an internal error ----------------------
+def test_damaged_sweep_files_are_named(tmp_path, capsys):
+    from taichi_seg.errors import TaichiSegError
+
+    spec = tiny_spec(axes=(parse_axis("drive.gamma=0.12,0.14"),), seeds=1)
+    out = run_sweep(spec, tmp_path / "sw", LocalExecutor(1), log=lambda s: None, figures=False)
+    npz = out / "points" / f"{plan_sweep(spec).ids[0]}.npz"
+    npz.write_bytes(npz.read_bytes()[:100])  # a truncated point: on a rerun it runs again, with a note
+    capsys.readouterr()
+    ex = CountingExecutor()
+    run_sweep(spec, out, ex, log=lambda s: None, figures=False)
+    err = capsys.readouterr().err
+    assert ex.replicas == 1 and f"note: {npz}: unreadable" in err and "runs again" in err
+    assert len(list(csv.DictReader(open(out / "sweep.csv")))) == 2
+    for text in ('{"kind": "sw', "[1, 2]"):  # a corrupt sweep.json, or not a sweep's
+        (out / "sweep.json").write_text(text)
+        named = re.escape(str(out / "sweep.json")) + ": (unreadable|not a taichi-seg)"
+        with pytest.raises(TaichiSegError, match=named):
+            run_sweep(spec, out, CountingExecutor(), log=lambda s: None, figures=False)

@@ -47,8 +47,9 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from ..analysis.escape import PAPER, escape_curve
-from ..errors import ConfigError
+from ..errors import ConfigError, TaichiSegError
 from .core import SweepFolder, SweepSpec, load_rows, plan_sweep, point_curves, run_sweep
+from .grid import GAMMA_KEY, check_keys, check_value, resolve_point
 
 #: Continuous dimensions (per-replica keys) and their ranges [SI]; drive.gamma is Gamma [-].
 DEFAULT_BOX: dict[str, tuple[float, float]] = {
@@ -170,7 +171,13 @@ def extend_table(out: Path, stage: str, scored: list[dict]) -> list[dict]:
     from ..runfolder import atomic_write_text
 
     path = Path(out) / "table.json"
-    table = json.loads(path.read_text()) if path.exists() else []
+    try:
+        table = json.loads(path.read_text()) if path.exists() else []
+        if not isinstance(table, list) or not all(isinstance(r, dict) for r in table):
+            raise ValueError("not a list of rows")
+    except (OSError, ValueError) as exc:
+        raise TaichiSegError(f"{path}: unreadable calibration table ({exc}); move it aside to start a new one") \
+            from None
     key = {(r["stage"], r["id"]): i for i, r in enumerate(table)}
     for r in scored:
         row = {k: r.get(k) for k in TABLE_COLUMNS if k != "stage"}
@@ -201,6 +208,45 @@ def _core_seconds(folder: Path) -> float:
     return total
 
 
+def _where(key: str, table: Mapping, default: Mapping, option: str) -> str:
+    return f"the default {option}" if key in default and table[key] == default[key] else option
+
+
+def check_search(scenario: str, box: Mapping[str, tuple], choices: Mapping[str, tuple],
+                 fixed: Mapping[str, Any]) -> None:
+    """Every key of the search once, none beside a key that overrides it, every range a finite
+    lo < hi, and every end of a range and every choice a value ``--set`` accepts (ConfigError,
+    one line, before anything runs)."""
+    from ..scenarios import resolve
+
+    where = {k: _where(k, box, DEFAULT_BOX, "--range") for k in box}
+    where.update({k: _where(k, choices, DEFAULT_CHOICES, "--choices") for k in choices})
+    check_keys([("--fix", k) for k in fixed] + [(where[k], k) for k in box] + [(where[k], k) for k in choices])
+    plain = resolve(scenario, replicas=1).params()
+    for k, v in fixed.items():
+        check_value(k, v, plain, "--fix")
+    base = resolve(scenario, replicas=1, overrides={k: v for k, v in fixed.items() if k != GAMMA_KEY}).params()
+    if GAMMA_KEY in fixed:
+        base = base.with_overrides(resolve_point({GAMMA_KEY: fixed[GAMMA_KEY]}, base))
+    for k, rng in box.items():
+        try:
+            lo, hi = (float(x) for x in rng)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{where[k]}: {k} must be a range lo:hi of two numbers (got {rng!r})") from None
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise ConfigError(f"{where[k]}: {k} = {lo!r}:{hi!r} is not a range of finite numbers")
+        if not lo < hi:
+            why = "reversed (lo > hi); give it as lo:hi" if lo > hi else f"empty (lo = hi); use --fix {k}={lo!r}"
+            raise ConfigError(f"{where[k]}: {k} = {lo!r}:{hi!r} is {why}")
+        for v in (lo, hi):
+            check_value(k, v, base, where[k])
+    for k, opts in choices.items():
+        if not opts:
+            raise ConfigError(f"{where[k]}: {k} has no values")
+        for v in opts:
+            check_value(k, v, base, where[k])
+
+
 def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2", *, points: int = 24,
               seconds: float = 600.0, seeds: int = 4, coarse_seconds: float | None = None,
               coarse_seeds: int = 1, coarse_fraction: float = 2 / 3, refine: int = 2, shrink: float = 0.25,
@@ -229,8 +275,11 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
     choices = dict(DEFAULT_CHOICES if choices is None else choices)
     fixed = dict(fixed or {})
     for k in fixed:
+        if k in box and box[k] != DEFAULT_BOX.get(k) or k in choices and choices[k] != DEFAULT_CHOICES.get(k):
+            raise ConfigError(f"{k} is both fixed and searched; give it once")
         box.pop(k, None)
         choices.pop(k, None)
+    check_search(scenario, box, choices, fixed)
     if points < 2:
         raise ConfigError("--points must be at least 2 (one per stage)")
     if target not in TARGETS:
@@ -327,5 +376,5 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
     return result
 
 
-__all__ = ["DEFAULT_BOX", "DEFAULT_CHOICES", "KAPPA_TARGET", "TARGETS", "anatomy_misfit", "calibrate",
+__all__ = ["DEFAULT_BOX", "DEFAULT_CHOICES", "KAPPA_TARGET", "TARGETS", "anatomy_misfit", "calibrate", "check_search",
            "extend_table", "misfit"]

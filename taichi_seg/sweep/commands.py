@@ -14,11 +14,11 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError, TaichiSegError
-from ..params import PROFILE_HELP, PROFILES, parse_override, profile_overrides
+from ..params import PROFILE_HELP, PROFILES, parse_override, parse_overrides, profile_overrides
 
 
-def _overrides(items) -> dict:
-    return dict(parse_override(t) for t in items or ())
+def _overrides(items, option: str = "--set") -> dict:
+    return parse_overrides(items, option)
 
 
 def _stamp() -> str:
@@ -65,41 +65,53 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def _once(out: dict, key: str, value, option: str) -> None:
+    if key in out:
+        raise ConfigError(f"{option} gives {key} twice; give each key once")
+    out[key] = value
+
+
 def _ranges(items) -> dict:
-    out = {}
+    out: dict = {}
     for text in items or ():
         key, _, raw = text.partition("=")
         try:
             lo, hi = (float(v) for v in raw.split(":"))
         except ValueError:
             raise ConfigError(f"--range '{text}' must look like key=lo:hi") from None
-        out[key.strip()] = (lo, hi)
+        _once(out, key.strip(), (lo, hi), "--range")
     return out
 
 
 def _choices(items) -> dict:
-    out = {}
+    out: dict = {}
     for text in items or ():
         key, _, raw = text.partition("=")
         vals = tuple(parse_override(f"{key}={v.strip()}")[1] for v in raw.split(",") if v.strip())
-        if not vals:
+        if not vals or not key.strip():
             raise ConfigError(f"--choices '{text}' must look like key=a,b")
-        out[key.strip()] = vals
+        if len(set(map(repr, vals))) != len(vals):
+            raise ConfigError(f"--choices '{text}' names a value twice")
+        _once(out, key.strip(), vals, "--choices")
     return out
 
 
 def cmd_calibrate(args) -> int:
     from .calibrate import DEFAULT_BOX, DEFAULT_CHOICES, calibrate
+    from .grid import check_keys
 
-    box = dict(DEFAULT_BOX)
-    box.update(_ranges(args.range))
-    choices = dict(DEFAULT_CHOICES)
-    choices.update(_choices(args.choices))
+    ranges, picks, fixed = _ranges(args.range), _choices(args.choices), _overrides(args.fix, "--fix")
+    check_keys([("--fix", k) for k in fixed] + [("--range", k) for k in ranges] + [("--choices", k) for k in picks])
+    # a key the user searches in one way replaces the default search of it in the other
+    box = {k: v for k, v in DEFAULT_BOX.items() if k not in picks}
+    box.update(ranges)
+    choices = {k: v for k, v in DEFAULT_CHOICES.items() if k not in ranges}
+    choices.update(picks)
     out = args.out or Path("recordings") / "sweeps" / f"calibrate-{Path(args.scenario).stem}-{_stamp()}"
     result = calibrate(args.scenario, out, points=args.points, seconds=args.seconds, seeds=args.seeds,
                        coarse_seconds=args.coarse_seconds, coarse_seeds=args.coarse_seeds,
                        coarse_fraction=args.coarse_fraction, refine=args.refine, shrink=args.shrink, box=box,
-                       choices=choices, fixed={**_overrides(args.fix), **profile_overrides(args.profile)},
+                       choices=choices, fixed={**fixed, **profile_overrides(args.profile)},
                        seed=args.seed, sample_every=args.sample_every,
                        executor=_executor(args), max_replicas=args.max_replicas, result_path=args.result,
                        command=["taichi-seg", *sys.argv[1:]], n_smooth=args.n_smooth, n_rough=args.n_rough,

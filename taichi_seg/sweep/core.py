@@ -31,8 +31,8 @@ import numpy as np
 
 from ..errors import ConfigError, TaichiSegError
 from . import batch as _batch
-from .grid import GAMMA_KEY, batches, expand, point_id, resolve_point
-from .folder import SweepFolder, json_default, point_curves, write_json
+from .grid import GAMMA_KEY, batches, check_keys, check_value, expand, point_id, resolve_point
+from .folder import SweepFolder, json_default, point_curves, read_manifest, write_json
 from .summary import summarize_point
 
 
@@ -106,6 +106,8 @@ def plan_sweep(spec: SweepSpec) -> Plan:
                        n_smooth=spec.n_smooth, n_rough=spec.n_rough, sample_every=spec.sample_every,
                        equilibration=spec.equilibration, snapshot_times=[], force=spec.force).params()
 
+    # every key once, none beside a key that overrides it (drive.gamma sets drive.amplitude)
+    check_keys([("--set", k) for k in spec.overrides] + [("--grid", a.key) for a in spec.axes])
     fixed = dict(spec.overrides)
     if GAMMA_KEY in fixed:  # --set drive.gamma=G: the amplitude that gives G at the fixed frequency
         if any(a.key == "drive.frequency" for a in spec.axes):
@@ -113,6 +115,9 @@ def plan_sweep(spec: SweepSpec) -> Plan:
                               "(sweep drive.gamma and drive.frequency together instead)")
         fixed = resolve_point(fixed, base_params({k: v for k, v in fixed.items() if k != GAMMA_KEY}))
     base = base_params(fixed)
+    for a in spec.axes:  # each value as --set checks it, before any point is built
+        for v in a.values:
+            check_value(a.key, v, base, "--grid")
     values = expand(spec.axes) if spec.axes else []
     values += [dict(p) for p in spec.points]
     if not values:
@@ -162,9 +167,9 @@ def _open_folder(out: Path, plan: Plan, executor_info: dict, command) -> SweepFo
     manifest_path = folder.path / "sweep.json"
     settings = json.loads(json.dumps(plan.spec.run_settings(), default=json_default))
     if manifest_path.exists():
-        old = json.loads(manifest_path.read_text())
-        if old.get("run_settings") != settings:
-            diff = [k for k in settings if old.get("run_settings", {}).get(k) != settings[k]]
+        old = read_manifest(manifest_path)
+        if old["run_settings"] != settings:
+            diff = [k for k in settings if old["run_settings"].get(k) != settings[k]]
             raise TaichiSegError(f"{folder.path} holds a sweep with other settings ({', '.join(diff)}); "
                                  f"use another --out")
         manifest = old
@@ -207,7 +212,9 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
     executor = executor or LocalExecutor(2)
     plan = plan_sweep(spec)
     folder = _open_folder(Path(out), plan, executor.describe(), command)
-    done = folder.done()
+    from ..runfolder import notice
+
+    done = folder.done(note=notice)
     todo = [i for i, pid in enumerate(plan.ids) if pid not in done]
     log(f"sweep: {len(plan.ids)} points x {spec.seeds} seeds, {len(plan.ids) - len(todo)} already done, "
         f"{len(todo)} to run; dt = {plan.common['numerics.dt']:.4g} s")

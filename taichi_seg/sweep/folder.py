@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
+
+from ..errors import TaichiSegError
 
 
 def json_default(x):
@@ -18,6 +20,19 @@ def json_default(x):
     if isinstance(x, np.ndarray):
         return x.tolist()
     raise TypeError(type(x))
+
+
+def read_manifest(path: Path) -> dict:
+    """``sweep.json`` of an existing sweep folder; TaichiSegError (one line) naming it when it
+    is damaged or not a sweep's."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise TaichiSegError(f"{path}: unreadable sweep manifest ({exc}); move it aside or use another "
+                             f"--out") from None
+    if not isinstance(data, dict) or not isinstance(data.get("run_settings"), dict):
+        raise TaichiSegError(f"{path}: not a taichi-seg sweep manifest; move it aside or use another --out")
+    return data
 
 
 def write_json(path: Path, data) -> None:
@@ -33,22 +48,37 @@ class SweepFolder:
         self.path = Path(path)
         self.points = self.path / "points"
 
-    def done(self) -> set[str]:
+    def done(self, note: Callable[[str], None] | None = None) -> set[str]:
+        """Ids of the finished points whose files both read; a damaged one (truncated, not JSON,
+        not a zip) is not finished, so it runs again, and ``note`` is told which file it was."""
         out = set()
         if self.points.is_dir():
-            for f in self.points.glob("*.json"):
+            for f in sorted(self.points.glob("*.json")):
                 try:
-                    if json.loads(f.read_text()).get("status") == "completed" and f.with_suffix(".npz").exists():
-                        out.add(f.stem)
-                except (OSError, json.JSONDecodeError):
+                    meta = json.loads(f.read_text())
+                    if not isinstance(meta, dict) or meta.get("status") != "completed" \
+                            or not f.with_suffix(".npz").exists():
+                        continue
+                    self.read_point(f.stem)
+                except (OSError, ValueError, TaichiSegError) as exc:
+                    if note is not None:
+                        note(f"{exc}; the point runs again")
                     continue
+                out.add(f.stem)
         return out
 
     def read_point(self, pid: str) -> tuple[dict, dict]:
-        meta = json.loads((self.points / f"{pid}.json").read_text())
-        with np.load(self.points / f"{pid}.npz") as z:
-            arrays = {k: z[k] for k in z.files}
-        return meta, arrays
+        """(meta, arrays) of a finished point; TaichiSegError (one line) naming a damaged file."""
+        from ..runfolder import read_npz
+
+        path = self.points / f"{pid}.json"
+        try:
+            meta = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise TaichiSegError(f"{path}: unreadable point record ({exc})") from None
+        if not isinstance(meta, dict) or not isinstance(meta.get("row"), dict):
+            raise TaichiSegError(f"{path}: not a sweep point record")
+        return meta, read_npz(self.points / f"{pid}.npz", ("time", "n_left", "n0"))
 
     def write_point(self, pid: str, meta: dict, arrays: Mapping[str, np.ndarray]) -> None:
         from ..runfolder import atomic_savez
@@ -66,4 +96,4 @@ def point_curves(folder: SweepFolder, pid: str) -> dict:
     return {"time": a["time"], "fraction": frac, "n_left": a["n_left"], "n0": a["n0"]}
 
 
-__all__ = ["SweepFolder", "json_default", "point_curves", "write_json"]
+__all__ = ["SweepFolder", "json_default", "point_curves", "read_manifest", "write_json"]

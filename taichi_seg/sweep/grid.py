@@ -64,6 +64,8 @@ def parse_axis(text: str) -> Axis:
             raise ConfigError(f"--grid '{text}': lo:hi:n needs two numbers and an integer") from None
         if n < 1 or not (math.isfinite(lo) and math.isfinite(hi)):
             raise ConfigError(f"--grid '{text}': n must be >= 1 and lo, hi finite")
+        if lo > hi:
+            raise ConfigError(f"--grid '{text}': a reversed range (lo {lo:g} > hi {hi:g}); give it as lo:hi:n")
         from ..limits import MAX_AXIS_VALUES
 
         if n > MAX_AXIS_VALUES:
@@ -76,6 +78,48 @@ def parse_axis(text: str) -> Axis:
     return Axis(key, values)
 
 
+#: Keys that set other parameters: wherever both are given, the derived key's value wins.
+DERIVED_KEYS = {GAMMA_KEY: ("drive.amplitude",)}
+
+
+def check_keys(given: Sequence[tuple[str, str]]) -> None:
+    """ConfigError for a key given twice, or a key together with a derived key that overrides it.
+
+    Args:
+        given: ``(where, key)`` pairs, e.g. ``("--set", "drive.amplitude")``,
+            ``("--grid", "drive.gamma")``; ``where`` names the option in the message.
+    """
+    seen: dict[str, str] = {}
+    for where, key in given:
+        if key in seen:
+            twice = f"twice in {where}" if seen[key] == where else f"twice (in {seen[key]} and in {where})"
+            raise ConfigError(f"{key} is given {twice}; give each key once")
+        seen[key] = where
+    for derived, targets in DERIVED_KEYS.items():
+        for target in targets:
+            if derived in seen and target in seen:
+                raise ConfigError(f"{target} (in {seen[target]}) and {derived} (in {seen[derived]}) both set "
+                                  f"{target}: {derived} overrides it, so every point would run the same "
+                                  f"{target}; give one of the two")
+
+
+def check_value(key: str, value: Any, base: Params, where: str) -> None:
+    """ConfigError unless ``key = value`` is a valid override of ``base``, checked as ``--set``
+    checks it (type, range, the other parameters), and a finite number where it is a number.
+    ``drive.gamma`` is checked as the amplitude it gives at ``base``'s frequency."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{where}: {key} = {value!r} is not a finite number")
+    if key == GAMMA_KEY:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: {key} must be a number (got {value!r})")
+        try:
+            base.with_overrides(resolve_point({key: value}, base), origin=where)
+        except ConfigError as exc:
+            raise ConfigError(f"{exc} (from {key} = {value!r})") from None
+        return
+    base.with_overrides({key: value}, origin=where)
+
+
 def point_id(overrides: Mapping[str, Any]) -> str:
     """Stable 10-hex-digit id of a parameter point (its overrides, keys sorted)."""
     text = json.dumps({k: overrides[k] for k in sorted(overrides)}, sort_keys=True, default=str)
@@ -86,6 +130,9 @@ def resolve_point(values: Mapping[str, Any], base: Params) -> dict[str, Any]:
     """Dotted overrides of one point: ``drive.gamma`` becomes ``drive.amplitude`` [m]."""
     out = {k: v for k, v in values.items() if k != GAMMA_KEY}
     if GAMMA_KEY in values:
+        if "drive.amplitude" in values:
+            raise ConfigError(f"a point sets both drive.amplitude and {GAMMA_KEY} ({values['drive.amplitude']!r}, "
+                              f"{values[GAMMA_KEY]!r}): {GAMMA_KEY} overrides the amplitude; give one of the two")
         freq = float(out.get("drive.frequency", base.drive.frequency))
         omega = 2.0 * math.pi * freq
         if omega <= 0:
@@ -143,4 +190,5 @@ def batches(point_params: Sequence[Params], seeds: int, max_replicas: int, min_b
     return out
 
 
-__all__ = ["Axis", "GAMMA_KEY", "batch_key", "batches", "expand", "parse_axis", "point_id", "resolve_point"]
+__all__ = ["Axis", "DERIVED_KEYS", "GAMMA_KEY", "batch_key", "batches", "check_keys", "check_value", "expand",
+           "parse_axis", "point_id", "resolve_point"]
