@@ -86,7 +86,7 @@ def test_c2_light_groups_recorded(tmp_path):
 def test_failed_run_is_marked_with_reason(tmp_path):
     with pytest.raises(SimulationError, match="marked failed"):
         run_scenario("c2", n_smooth=20, n_rough=20, replicas=1, out=tmp_path / "bad",
-                     overrides={"numerics.max_overlap": 1e-9, "drive.amplitude": 0.05}, **{**TINY, "equilibration": 0})
+                     overrides={"numerics.max_overlap": 1e-6, "drive.amplitude": 0.05}, **{**TINY, "equilibration": 0})
     m = json.loads((tmp_path / "bad" / MANIFEST).read_text())
     assert m["status"] == "failed" and "overlap" in m["reason"]
     assert (tmp_path / "bad" / TIMESERIES).exists()  # the rows before the failure are kept
