@@ -40,6 +40,7 @@ B_PAPER, C_PAPER, N0 = 0.01737, 0.0003117, 50.0
 OPTIONS = {
     "base": ([], "0.136:0.156:6"),
     "ew0.5": (["contact.wall_restitution=0.5"], "0.14:0.20:7"),
+    "vf": (["contact.vertical_friction=true"], "0.136:0.156:6"),  # MODEL.md 4.3 (issue 22)
     "mur-ends": (["species.smooth.mu_r=0.0016", "species.rough.mu_r=0.0048"], "0.136:0.166:6"),
     "e0.5+ew0.5": (["contact.restitution=0.5", "contact.wall_restitution=0.5"], "0.14:0.20:7"),
     "ew0.7": (["contact.wall_restitution=0.7"], "0.14:0.18:5"),
