@@ -4,8 +4,9 @@ Subcommands live in the modules of :data:`COMMAND_MODULES`; each module exposes
 ``add_subcommands(subparsers)`` and gives every parser it adds ``func=callable(args) -> int``.
 Errors that are the user's (``TaichiSegError``, bad files) print one line on stderr and exit 2;
 ``--debug`` shows the traceback instead. Ctrl-C exits 130 and SIGTERM 143 (128 + the signal), each
-with one line; running out of memory is one line too. A reader of stdout that leaves early
-(``taichi-seg list | head -1``) is not an error: exit 0, nothing on stderr.
+with one line (the handlers: :mod:`taichi_seg.signals`); running out of memory is one line too. A
+reader of stdout that leaves early (``taichi-seg list | head -1``) is not an error: exit 0, nothing
+on stderr.
 """
 
 from __future__ import annotations
@@ -13,12 +14,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
-import signal
 import sys
-import threading
 from typing import Sequence
 
-from .errors import TaichiSegError, Terminated
+from . import signals
+from .errors import TaichiSegError
 
 #: Modules that contribute subcommands, in the order they appear in ``--help``.
 COMMAND_MODULES = (
@@ -62,17 +62,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
-    old = _install_sigterm()
     try:
-        # flushed here, not at the interpreter's exit: a block-buffered stdout whose reader has
-        # left (`taichi-seg list | head -1`, no PYTHONUNBUFFERED) fails inside this handler
-        return _flushed(int(args.func(args) or 0))
+        with signals.catching():
+            # flushed here, not at the interpreter's exit: a block-buffered stdout whose reader has
+            # left (`taichi-seg list | head -1`, no PYTHONUNBUFFERED) fails inside this handler
+            return _flushed(int(args.func(args) or 0))
     except KeyboardInterrupt as exc:
-        if isinstance(exc, Terminated):
-            print("taichi-seg: terminated (SIGTERM)", file=sys.stderr)
-            return 143
-        print("taichi-seg: interrupted", file=sys.stderr)
-        return 130
+        code, line = signals.exit_status(exc)
+        print(f"taichi-seg: {line}", file=sys.stderr)
+        return code
     except BrokenPipeError:
         if not _stdout_reader_left():
             if args.debug:
@@ -98,9 +96,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"taichi-seg: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
               file=sys.stderr)
         return 1
-    finally:
-        if old is not None:
-            signal.signal(signal.SIGTERM, old)
 
 
 def _flushed(code: int) -> int:
@@ -134,17 +129,6 @@ def _silence_stdout() -> None:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     except (OSError, ValueError):
         pass
-
-
-def _raise_terminated(signum, frame):
-    raise Terminated()
-
-
-def _install_sigterm():
-    """SIGTERM becomes :class:`~taichi_seg.errors.Terminated` (a KeyboardInterrupt) in every command."""
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    return signal.signal(signal.SIGTERM, _raise_terminated)
 
 
 if __name__ == "__main__":  # pragma: no cover

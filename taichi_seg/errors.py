@@ -1,5 +1,7 @@
 """Exceptions of taichi-seg. The CLI turns each into one clear line and a non-zero exit."""
 
+import signal
+
 
 class TaichiSegError(Exception):
     """Base class of the errors this package raises on purpose."""
@@ -26,5 +28,23 @@ class SimulationError(TaichiSegError, RuntimeError):
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM arrived. Handled like Ctrl-C (records flushed, run marked failed and resumable);
-    the CLI exits 143 (128 + SIGTERM) instead of 130."""
+    """SIGTERM (or SIGHUP) arrived. Handled like Ctrl-C (records flushed, run marked failed and
+    resumable); the CLI exits 128 + the signal (143 for SIGTERM) instead of 130.
+
+    Attributes:
+        signum: the signal's number.
+    """
+
+    def __init__(self, signum: int | None = None):
+        self.signum = int(signal.SIGTERM if signum is None else signum)
+        super().__init__(self.name)
+
+    def __reduce__(self):  # pickled by signal number (worker processes hand errors back)
+        return type(self), (self.signum,)
+
+    @property
+    def name(self) -> str:
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:
+            return f"signal {self.signum}"

@@ -14,17 +14,15 @@ makes the records after it again; the events of a run are placed on whole time s
 (bit-identical on the CPU in the engine's serial mode). A resume reads the records before it
 writes anything and keeps those on disk until it has made them again, so it never shortens them,
 however it ends. A process holds the folder's lock while it writes it and beats a heartbeat into
-the manifest; Ctrl-C and SIGTERM are remembered as well as raised (:class:`_Signals`), so library
-code that swallows exceptions cannot lose them.
+the manifest; Ctrl-C and SIGTERM are remembered as well as raised (:mod:`taichi_seg.signals`), so
+library code that swallows exceptions cannot lose them, and a checkpoint being written finishes first.
 """
 
 from __future__ import annotations
 
 import bisect
 import math
-import signal
 import sys
-import threading
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,8 +30,8 @@ from typing import Any, Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 
-from . import runtime
-from .errors import ConfigError, SimulationError, TaichiSegError, Terminated
+from . import runtime, signals
+from .errors import ConfigError, SimulationError, TaichiSegError
 from .params import Params, params_from_dict
 from .runfolder import (ANATOMY, CHECKPOINTS, IDENTITY, MANIFEST, SNAPSHOT_FIELDS, SNAPSHOTS, TIMESERIES, RunFolder,
                         RunLock, _ago, git_revision, identity_token, new_identity, notice, read_npz, replica_diffs,
@@ -174,40 +172,6 @@ def _frame_every(factories: Sequence[ObserverFactory]) -> float | None:
 
 
 # ---- running --------------------------------------------------------------------------------------
-class _Signals:
-    """Ctrl-C and SIGTERM while a run goes: raised at once *and* remembered.
-
-    Code that catches every exception (Taichi's import and kernel decoration have bare
-    ``except:`` clauses) can swallow the KeyboardInterrupt a signal raises; the run then checks
-    :meth:`check` after its start-up and after every event, so an interrupt is never lost.
-    Main thread only (elsewhere Python delivers no signals).
-    """
-
-    def __init__(self):
-        self.pending: type | None = None
-        self._old: dict = {}
-
-    def __enter__(self) -> "_Signals":
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self._old[sig] = signal.signal(sig, self._handler)
-        return self
-
-    def _handler(self, signum, frame):
-        exc = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
-        if self.pending is None:
-            self.pending = exc
-        raise exc()
-
-    def check(self) -> None:
-        if self.pending is not None:
-            raise self.pending()
-
-    def __exit__(self, *exc) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old if old is not None else signal.SIG_DFL)
-
-
 @dataclass
 class _Session:
     """The mutable part of one run while it goes: the Simulation, the records, the clocks.
@@ -230,7 +194,6 @@ class _Session:
     checkpoint_every: float = 60.0
     progress: bool = False
     observers: list = field(default_factory=list)  #: (trigger, Observer) pairs
-    signals: _Signals = field(default_factory=_Signals)
     ckpt: Any = None  #: (state, meta) a resume starts from, or None
     dirty: bool = False  #: records made since the last flush
     started: float = field(default_factory=_time.perf_counter)
@@ -250,6 +213,10 @@ class _Session:
         self.dirty = False
 
     def checkpoint(self) -> None:
+        with signals.deferred():  # a signal now is acted on once the checkpoint is on disk
+            self._checkpoint()
+
+    def _checkpoint(self) -> None:
         self.dirty = True
         self.flush()
         meta = {"step": int(self.sim.step_count), "time": float(self.sim.time), "n_rows": len(self.rows),
@@ -319,7 +286,7 @@ class _Session:
                 sim.step(nxt - step)
                 step = nxt
                 snap = self.record(step)
-                self.signals.check()
+                signals.check()
                 bar.update(step * sim.dt, snap, self.params.crest_x)
                 if (self.checkpoint_every > 0 and step < s.total
                         and _time.perf_counter() - self.last_checkpoint >= self.checkpoint_every):
@@ -343,11 +310,11 @@ def _execute(session: _Session, prepare_fn, fresh: bool) -> Path:
     """
     folder = session.folder
     try:
-        with session.signals:
+        with signals.catching():
             try:
-                session.signals.check()  # one swallowed before (e.g. while Taichi was imported)
+                signals.check()  # one swallowed before (e.g. while Taichi was imported)
                 prepare_fn(session)
-                session.signals.check()  # an interrupt swallowed during start-up still counts
+                signals.check()  # an interrupt swallowed during start-up still counts
             except ConfigError:
                 if fresh and session.sim is None:
                     folder.remove()
@@ -359,7 +326,7 @@ def _execute(session: _Session, prepare_fn, fresh: bool) -> Path:
                 _reraise(exc, folder)
             try:
                 session.drive()
-                session.signals.check()
+                signals.check()
                 session.checkpoint()
                 for _, observer in session.observers:
                     observer.close()
@@ -384,8 +351,7 @@ def _fail(session: _Session, exc: BaseException) -> None:
     """Flush the records and mark the folder failed with the reason; never raises (the failure
     being reported matters more than a second one while reporting it)."""
     if isinstance(exc, KeyboardInterrupt):
-        what = "SIGTERM" if isinstance(exc, Terminated) else "interrupt (Ctrl-C)"
-        reason = f"interrupted by {what}; continue with: taichi-seg resume {session.folder.path}"
+        reason = f"interrupted by {signals.describe(exc)}; continue with: taichi-seg resume {session.folder.path}"
     elif isinstance(exc, TaichiSegError):
         reason = str(exc)
     else:
@@ -568,16 +534,21 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
     checkpoint_every = 60.0 if checkpoint_every is None else checkpoint_every
     _check_run_options(checkpoint_every, threads)
     observers = list(observers)
-    signals = _Signals()
-    with signals:  # from here on an interrupt is never lost (Taichi's import can swallow one)
+    with signals.catching():  # from here on an interrupt is never lost (Taichi's import can swallow one)
         arch = runtime.check_arch(arch)  # CUDA without a GPU: one line, nothing written
         folder.acquire(force=force)
         try:
-            session = _resume_session(folder, plan, params, checkpoint_every, progress, signals)
+            session = _resume_session(folder, plan, params, checkpoint_every, progress)
         except BaseException:
             folder.release()
             raise
-    ckpt = session.ckpt
+        return _execute(session, _resume_prepare(session.ckpt, plan, params, arch, threads, mode, observers),
+                        fresh=False)
+
+
+def _resume_prepare(ckpt, plan: RunPlan, params: Params, arch: str, threads, mode: str,
+                    observers: Sequence[ObserverFactory]):
+    """The start-up of a resume: the Simulation from the checkpoint ``ckpt`` (or afresh without one)."""
 
     def prepare_fn(s: _Session) -> None:
         from .scenarios.protocol import new_simulation, prepare
@@ -592,11 +563,11 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
         s.schedule = Schedule.of(plan, s.sim.dt)
         s.attach(observers)
 
-    return _execute(session, prepare_fn, fresh=False)
+    return prepare_fn
 
 
-def _resume_session(folder: RunFolder, plan: RunPlan, params: Params, checkpoint_every: float, progress: bool,
-                    signals: _Signals) -> _Session:
+def _resume_session(folder: RunFolder, plan: RunPlan, params: Params, checkpoint_every: float,
+                    progress: bool) -> _Session:
     """Read the records, check that they are the run's own and continuous, and pick the newest of
     the run's checkpoints that they cover; nothing is written before."""
     from .simulation import STATE_KEYS  # imports Taichi (not initialised): what a resume needs anyway
@@ -654,7 +625,7 @@ def _resume_session(folder: RunFolder, plan: RunPlan, params: Params, checkpoint
                           resume_notes=notes, **changes)
     return _Session(folder, plan, params, None, None, rows=rows[:n_rows], snaps=snaps[:n_snaps],
                     found_rows=rows, found_snaps=snaps, checkpoint_every=checkpoint_every, progress=progress,
-                    wall_before=wall_before, signals=signals, ckpt=ckpt)
+                    wall_before=wall_before, ckpt=ckpt)
 
 
 _RECOVER = "restore the file, or move it aside (resume then makes the records again)"

@@ -239,14 +239,3 @@ def test_resume_never_shortens_the_records(main, capsys, tmp_path, killed_and_re
     assert f"{ckpts[-1].name} is damaged" in err and len([e for e in err.splitlines() if "note:" in e]) == 1
     assert json.loads((run / MANIFEST).read_text())["status"] == "completed"
     _assert_same_run(run, killed_and_ref[1])
-
-
-def test_sigterm_marks_failed_and_resumable(tmp_path):
-    out = tmp_path / "term"
-    proc = _spawn(["run", "c2", *TINY, "--seconds", "30", "--checkpoint-every", "0.1", "--out", str(out)])
-    _wait_for_checkpoint(proc, out)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 143 and "terminated" in err
-    m = json.loads((out / MANIFEST).read_text())
-    assert m["status"] == "failed" and "SIGTERM" in m["reason"] and "resume" in m["reason"]

@@ -374,7 +374,7 @@ def test_resume_keeps_the_longer_consistent_history(tmp_path, capsys):
     folder.acquire()
     try:
         plan = resolve("c2", seconds=5.0, sample_every=5.0, replicas=1)  # the synthetic rows: t = 0 and 5 s
-        session = recording._resume_session(folder, plan, plan.params(), 60.0, False, recording._Signals())
+        session = recording._resume_session(folder, plan, plan.params(), 60.0, False)
         assert session.ckpt[1]["step"] == 10 and session.rows == rows[:1] and session.found_rows == rows
         assert "ckpt-000000000020.npz has seen 5 rows" in capsys.readouterr().err
         assert json.loads((run / MANIFEST).read_text())["resume_notes"]

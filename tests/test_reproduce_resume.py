@@ -32,7 +32,7 @@ def _interrupting_runner(at_key: str, calls, how="keyboard"):
                        progress_time=0.25)
             (path / "manifest.json").write_text(json.dumps(man))
             if how == "sigterm":
-                os.kill(os.getpid(), signal.SIGTERM)   # reproduce turns it into KeyboardInterrupt
+                os.kill(os.getpid(), signal.SIGTERM)   # raises Terminated (a KeyboardInterrupt) here
             raise KeyboardInterrupt()
         return base(scenario, variant=variant, out=out, **kw)
     return run

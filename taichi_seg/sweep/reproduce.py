@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import signal
-import threading
 import time
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
@@ -21,6 +19,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from .. import signals
 from ..errors import TaichiSegError
 from ..runfolder import MANIFEST
 from ..analysis.report import write_report
@@ -317,22 +316,6 @@ def job_state(folder: Path) -> tuple[str, str | None, float]:
     return "failed", f"failed in an earlier attempt: {reason or status}; delete {folder} to run it again", frac
 
 
-def _install_stop_signals():
-    """SIGTERM and SIGHUP raise KeyboardInterrupt, so a stopped reproduction still writes its report."""
-    if threading.current_thread() is not threading.main_thread():
-        return {}
-
-    def handler(signum, frame):
-        raise KeyboardInterrupt()
-
-    old = {}
-    for name in ("SIGTERM", "SIGHUP"):
-        sig = getattr(signal, name, None)
-        if sig is not None:
-            old[sig] = signal.signal(sig, handler)
-    return old
-
-
 def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable | None = None,
               calibration: Mapping | None = None, progress: bool = False, log=print,
               formats=("png", "pdf"), workers: int = 1, profile: str | None = None,
@@ -344,8 +327,9 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
     of this machine with the default runner) and, after each run, one line with the overall
     progress and an ETA. Rerun with the same ``out_dir``, it reuses the runs that completed and
     resumes the interrupted ones from their checkpoints. Interrupted (Ctrl-C, SIGTERM, SIGHUP), it
-    writes a partial report.md that names the missing runs and rows, then re-raises
-    KeyboardInterrupt.
+    writes a partial report.md that names the missing runs and rows, then re-raises the
+    KeyboardInterrupt (:class:`~taichi_seg.errors.Terminated` for SIGTERM and SIGHUP: the CLI exits
+    130 or 128 + the signal, :mod:`taichi_seg.signals`).
 
     Args:
         out_dir: folder for the runs (``paper/<key>``, ``calibrated/<key>``) and the report.
@@ -483,45 +467,42 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
         else:
             todo.append(job)
 
-    old_signals = _install_stop_signals()
-    interrupted = False
-    try:
-        if n_workers > 1:
-            _run_pool(todo, states, arch, n_workers, estimates, log, finish)
-        else:
-            runner = runner or load_runner()
-            for jid, label, spec, kwargs, folder in todo:
-                resume = states[jid][0] == "resume"
-                log(f"reproduce: {'resuming' if resume else 'running'} {label} / {_describe(spec)}")
-                t0 = time.perf_counter()
-                try:
-                    if resume:
-                        path = (resumer or _load_resumer())(folder, progress=progress)
-                    else:
-                        path = runner(spec.scenario, variant=spec.variant, out=folder, arch=arch,
-                                      progress=progress, **kwargs)
-                    error = None
-                except TaichiSegError as exc:
-                    path, error = None, str(exc)
-                finish(jid, label, spec, folder, path, error, time.perf_counter() - t0,
-                       "resumed" if resume else "done")
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        for sig, handler in old_signals.items():
-            signal.signal(sig, handler)
+    interrupted: KeyboardInterrupt | None = None
+    with signals.catching():  # SIGTERM and SIGHUP too: a stopped reproduction still writes its report
+        try:
+            if n_workers > 1:
+                _run_pool(todo, states, arch, n_workers, estimates, log, finish)
+            else:
+                runner = runner or load_runner()
+                for jid, label, spec, kwargs, folder in todo:
+                    resume = states[jid][0] == "resume"
+                    log(f"reproduce: {'resuming' if resume else 'running'} {label} / {_describe(spec)}")
+                    t0 = time.perf_counter()
+                    try:
+                        if resume:
+                            path = (resumer or _load_resumer())(folder, progress=progress)
+                        else:
+                            path = runner(spec.scenario, variant=spec.variant, out=folder, arch=arch,
+                                          progress=progress, **kwargs)
+                        error = None
+                    except TaichiSegError as exc:
+                        path, error = None, str(exc)
+                    finish(jid, label, spec, folder, path, error, time.perf_counter() - t0,
+                           "resumed" if resume else "done")
+        except KeyboardInterrupt as exc:
+            interrupted = exc
     missing = dict(skipped) or None
-    if interrupted:
+    if interrupted is not None:
         missing = {**skipped, **{jid: "interrupted: " + ("started, resumes from its checkpoint on a rerun"
                                                          if (folder / MANIFEST).exists() else "not started")
                                  for jid, label, spec, _, folder in jobs
                                  if spec.key not in made[label] and jid not in failures and jid not in skipped}}
     report = write_report(out_dir, made["paper"], made.get("calibrated"), calibration, notes=notes,
                           failures=failures, missing=missing)
-    if interrupted:
+    if interrupted is not None:
         log(f"reproduce: interrupted; partial report {report} ({len(missing)} of {len(jobs)} runs missing). "
             f"Run the same command again (same --out) to reuse the finished runs and resume the others.")
-        raise KeyboardInterrupt()
+        raise interrupted
     return report
 
 
@@ -550,6 +531,7 @@ def _run_task(task: dict):
 
     out = _run_job(task["scenario"], task["variant"], task["folder"], task["arch"], task["kwargs"], task["resume"])
     if out[1] == "interrupted" and multiprocessing.parent_process() is None:
+        signals.check()  # the signal that stopped it (SIGTERM stays SIGTERM)
         raise KeyboardInterrupt()
     return out
 
