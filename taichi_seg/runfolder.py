@@ -154,6 +154,12 @@ def atomic_write_text(path: Path, text: str) -> None:
     _atomic_write(Path(path), lambda fh: fh.write(text.encode("utf-8")))
 
 
+def write_json(path: Path, data, indent: int = 1) -> None:
+    """Replace ``path`` by ``data`` as strict JSON (:func:`jsonable`: numpy to plain Python,
+    NaN and inf to null) atomically; the one JSON writer of the records beside the run folders'."""
+    atomic_write_text(path, json.dumps(jsonable(data), indent=indent, allow_nan=False) + "\n")
+
+
 def atomic_savez(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
     """Replace ``path`` by an uncompressed ``.npz`` of ``arrays`` atomically."""
     _atomic_write(Path(path), lambda fh: np.savez(fh, **arrays))

@@ -484,7 +484,7 @@ def resolve(scenario: Scenario | str | Path, *, variant: str | None = None, seco
         spacing=sc.spacing, speed_rms=sc.speed_rms, snapshot_times=times,
         snapshot_every=snapshot_every, sample_every=sample_every,
     )
-    from .builders import lattice_sites  # local: builders import this module's types
+    from .builders import lattice_sites  # local: builders imports scipy, which importing this package need not
 
     for g in set(plan.groups):
         n = g.n_smooth + g.n_rough

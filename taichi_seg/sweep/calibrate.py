@@ -48,6 +48,7 @@ import numpy as np
 
 from ..analysis.escape import PAPER, escape_curve
 from ..errors import ConfigError, TaichiSegError
+from ..runfolder import atomic_write_text, write_json
 from .core import SweepFolder, SweepSpec, load_rows, plan_sweep, point_curves, run_sweep
 from .grid import GAMMA_KEY, check_keys, check_value, resolve_point
 
@@ -168,8 +169,6 @@ def extend_table(out: Path, stage: str, scored: list[dict]) -> list[dict]:
     import csv
     import io
 
-    from ..runfolder import atomic_write_text
-
     path = Path(out) / "table.json"
     try:
         table = json.loads(path.read_text()) if path.exists() else []
@@ -188,7 +187,7 @@ def extend_table(out: Path, stage: str, scored: list[dict]) -> list[dict]:
         else:
             table.append(row)
     table.sort(key=lambda r: math.inf if r["misfit"] is None else r["misfit"])
-    atomic_write_text(path, json.dumps(table, indent=1, default=str) + "\n")
+    write_json(path, table)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(TABLE_COLUMNS)
@@ -366,10 +365,9 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
         "paper": {"b": PAPER["c2"]["b"], "c": PAPER["c2"]["c"], "dark_target": DARK_TARGET,
                   "light_tolerance": LIGHT_TOLERANCE},
     }
-    text = json.dumps(result, indent=1, default=str) + "\n"
-    (out / "calibration.json").write_text(text)
+    write_json(out / "calibration.json", result)
     if result_path is not None:
-        Path(result_path).write_text(text)
+        write_json(Path(result_path), result)
     log(f"calibrate: best misfit {best['misfit']:.3f} (light rms {best['light_rms']:.3f}, dark left "
         f"{best['dark_end']:.2f}, kappa {best.get('kappa', math.nan):.2f}, {best.get('regime') or 'no'} regime) "
         f"-> {verdict}; {wall:.0f} s wall; table.csv holds {len(table)} points")

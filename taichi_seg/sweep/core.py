@@ -30,9 +30,10 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ConfigError, TaichiSegError
+from ..runfolder import jsonable, write_json
 from . import batch as _batch
 from .grid import GAMMA_KEY, batches, check_keys, check_value, expand, point_id, resolve_point
-from .folder import SweepFolder, json_default, point_curves, read_manifest, write_json
+from .folder import SweepFolder, point_curves, read_manifest
 from .summary import summarize_point
 
 
@@ -165,7 +166,7 @@ def _open_folder(out: Path, plan: Plan, executor_info: dict, command) -> SweepFo
 
     folder = SweepFolder(out)
     manifest_path = folder.path / "sweep.json"
-    settings = json.loads(json.dumps(plan.spec.run_settings(), default=json_default))
+    settings = jsonable(plan.spec.run_settings())  # as sweep.json holds them
     if manifest_path.exists():
         old = read_manifest(manifest_path)
         if old["run_settings"] != settings:

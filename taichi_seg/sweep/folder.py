@@ -1,25 +1,21 @@
 """The files of one sweep folder (layout: :mod:`taichi_seg.sweep.core`): finished points and their
-counts, written atomically through :mod:`taichi_seg.runfolder`. A leaf of the sweep package:
-the run loop (``core``), the figures and the calibration read points through it.
+counts, written atomically as strict JSON through :mod:`taichi_seg.runfolder` (a number that is
+not finite, such as the fit of a point whose light spheres never left, is written null and read
+back as NaN). A leaf of the sweep package: the run loop (``core``), the figures and the
+calibration read points through it.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Callable, Mapping
 
 import numpy as np
 
 from ..errors import TaichiSegError
-
-
-def json_default(x):
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(type(x))
+from ..runfolder import write_json
 
 
 def read_manifest(path: Path) -> dict:
@@ -33,12 +29,6 @@ def read_manifest(path: Path) -> dict:
     if not isinstance(data, dict) or not isinstance(data.get("run_settings"), dict):
         raise TaichiSegError(f"{path}: not a taichi-seg sweep manifest; move it aside or use another --out")
     return data
-
-
-def write_json(path: Path, data) -> None:
-    from ..runfolder import atomic_write_text
-
-    atomic_write_text(path, json.dumps(data, indent=1, default=json_default, allow_nan=True) + "\n")
 
 
 class SweepFolder:
@@ -78,6 +68,7 @@ class SweepFolder:
             raise TaichiSegError(f"{path}: unreadable point record ({exc})") from None
         if not isinstance(meta, dict) or not isinstance(meta.get("row"), dict):
             raise TaichiSegError(f"{path}: not a sweep point record")
+        meta["row"] = {k: math.nan if v is None else v for k, v in meta["row"].items()}  # null: not finite
         return meta, read_npz(self.points / f"{pid}.npz", ("time", "n_left", "n0"))
 
     def write_point(self, pid: str, meta: dict, arrays: Mapping[str, np.ndarray]) -> None:
@@ -96,4 +87,4 @@ def point_curves(folder: SweepFolder, pid: str) -> dict:
     return {"time": a["time"], "fraction": frac, "n_left": a["n_left"], "n0": a["n0"]}
 
 
-__all__ = ["SweepFolder", "json_default", "point_curves", "read_manifest", "write_json"]
+__all__ = ["SweepFolder", "point_curves", "read_manifest"]
