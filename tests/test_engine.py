@@ -1,5 +1,5 @@
-"""Engine-level checks: neighbour search, replicas, execution modes, precision, energy books,
-stability guards and boundaries (MODEL.md sections 5-7, T12)."""
+"""Engine-level checks: replicas, execution modes, precision, energy books, stability guards and
+boundaries (MODEL.md sections 5-7, T12). The neighbour search: tests/test_physics_neighbours.py."""
 
 import numpy as np
 import pytest
@@ -22,29 +22,13 @@ def _dense(n, seed, params, speed=0.05, replicas=1, spacing=1.02):
     return pos, vel, spin, species
 
 
-def _brute_contacts(x, d, width=None):
+def _brute_contacts(x, d, width=None):  # also tests/test_gpu.py
     dr = x[:, None, :] - x[None, :, :]
     if width is not None:
         dr[..., 1] -= width * np.round(dr[..., 1] / width)
     dist = np.linalg.norm(dr, axis=-1)
     i, j = np.nonzero(np.triu(dist < d, k=1))
     return set(zip(i.tolist(), j.tolist()))
-
-
-@pytest.mark.parametrize("transverse", ["walls", "periodic"])
-def test_cell_list_contacts_equal_brute_force(transverse):
-    """After a dense, driven run the Verlet/cell-list contact set equals an all-pairs search."""
-    p = ts.load_params("c1", {"box.transverse": transverse})
-    pos, vel, spin, species = _dense(600, 1, p, speed=0.1, spacing=0.995)
-    sim = ts.Simulation(p, species)
-    sim.set_state(position=pos, velocity=vel, angular_velocity=spin)
-    width = p.box.width if transverse == "periodic" else None
-    for seconds in (0.0, 0.02):  # the compressed start, then after the lists were rebuilt in motion
-        sim.run(seconds)
-        brute = _brute_contacts(sim.snapshot().position[0], D, width)
-        assert sim.contact_pairs()[0] == brute
-    sim.set_state(position=pos)
-    assert len(_brute_contacts(pos[0], D, width)) > 300, "the test needs many contacts to mean something"
 
 
 def test_replicas_equal_separate_runs_bitwise():
@@ -176,16 +160,6 @@ def test_overlap_guard_with_soft_contacts_names_the_stiffness():
     sim.set_state(position=[[(0.1, 0.05), (0.1 + 1.01 * D, 0.05)]], velocity=[[(0.5, 0), (-0.5, 0)]])
     with pytest.raises(ts.SimulationError, match=r"contacts are soft \(contact.stiffness = 66.13 N/m = 100 m g/d"):
         sim.run(0.01)
-
-
-@pytest.mark.parametrize("key, value, seed", [("numerics.neighbour_capacity", 4, 8), ("numerics.cell_capacity", 2, 9)])
-def test_buffer_overflow_is_an_error_not_a_truncation(key, value, seed):
-    p = ts.load_params("c1", {key: value})
-    pos, vel, spin, species = _dense(400, seed, p)
-    sim = ts.Simulation(p, species)
-    sim.set_state(position=pos)
-    with pytest.raises(ts.SimulationError, match=key.split(".")[1]):
-        sim.step(1)
 
 
 def test_absorbing_right_wall_removes_spheres_and_books_their_energy():

@@ -1,10 +1,10 @@
 """Faults and hostile inputs (issue 11): each gives one line naming the file, or the right behaviour.
 
-Cheap tests first (no Taichi kernels): bad files, cost limits, locks, write errors. The engine
-tests build tiny Simulations; the resume fault tests are in tests/test_resume_faults.py.
+Cheap tests first (no Taichi kernels): bad files, damaged records, locks. The engine tests build
+tiny Simulations. Elsewhere: cost limits in tests/test_limits.py, write errors in
+tests/test_runfolder.py, signals in tests/test_signals.py.
 """
 
-import errno
 import json
 import os
 import socket
@@ -18,8 +18,7 @@ from taichi_seg import cli
 from taichi_seg.analysis.synthetic import synthetic_c2_run
 from taichi_seg.errors import ConfigError, TaichiSegError
 from taichi_seg.params import load_params
-from taichi_seg.runfolder import (CHECKPOINTS, LOCK, MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder, RunLock,
-                                  atomic_write_text)
+from taichi_seg.runfolder import CHECKPOINTS, LOCK, MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder, RunLock
 
 SHORT = ["--seconds", "0.1", "--quiet"]
 
@@ -138,41 +137,6 @@ def test_damaged_snapshots_are_one_line(main, capsys, tmp_path, monkeypatch, dam
             assert "velocity" in err
 
 
-# ---- item 8: cost limits --------------------------------------------------------------------------
-@pytest.mark.parametrize("args, needle", [
-    (["--seconds", "1e12"], "time steps"),
-    (["--replicas", "1000000000"], "replicas"),
-    (["--set", "contact.stiffness=1e30"], "contact.stiffness"),
-    (["--set", "numerics.cell_capacity=200000000"], "memory"),
-    (["--set", "box.length=2873000"], "memory"),
-])
-def test_runs_past_the_limits_are_refused_at_once(main, capsys, tmp_path, args, needle):
-    _one_line(main, ["run", "c2", *args, "--out", str(tmp_path / "run"), "--quiet"], capsys, needle)
-    assert list(tmp_path.iterdir()) == []
-
-
-def test_force_goes_past_a_soft_limit_only():
-    from taichi_seg.scenarios import resolve
-
-    with pytest.raises(ConfigError, match="--force"):
-        resolve("c2", overrides={"contact.stiffness": 1e14})  # dt 7e-11 s: 1e13 steps
-    resolve("c2", overrides={"contact.stiffness": 1e14}, force=True)  # steps are a soft limit
-    with pytest.raises(ConfigError, match="cannot run here"):  # more memory than the machine has
-        resolve("c2", overrides={"numerics.cell_capacity": 200_000_000}, force=True)
-
-
-def test_sweeps_past_the_limits_are_refused(main, capsys, tmp_path, monkeypatch):
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ("taichi_seg.sweep.commands",))
-    out = tmp_path / "sw"
-    _one_line(main, ["sweep", "c2", "--grid", "drive.amplitude=0.01:0.03:1000000000", "--out", str(out)],
-              capsys, "per axis")
-    _one_line(main, ["sweep", "c2", "--grid", "drive.amplitude=0.01:0.03:1000", "--grid",
-                     "hill.height=0.001:0.003:1000", "--out", str(out)], capsys, "points", "--force")
-    _one_line(main, ["sweep", "c2", "--grid", "drive.gamma=0.13", "--arch", "tpu", "--out", str(out)],
-              capsys, "unknown arch")
-    assert not out.exists()
-
-
 def test_a_sweep_that_fails_is_not_left_running(tmp_path):
     from taichi_seg.sweep.core import SweepSpec, run_sweep
 
@@ -191,28 +155,6 @@ def test_a_sweep_that_fails_is_not_left_running(tmp_path):
         run_sweep(spec, tmp_path / "sw", Broken(), log=lambda m: None)
     m = json.loads((tmp_path / "sw" / "sweep.json").read_text())
     assert m["status"] == "failed" and "could not start" in m["reason"]
-
-
-# ---- item 12: write errors name the file -----------------------------------------------------------
-@pytest.mark.parametrize("code, where", [(errno.ENOSPC, "write"), (errno.EIO, "fsync")])
-def test_write_errors_name_the_file(tmp_path, monkeypatch, code, where):
-    target = tmp_path / "manifest.json"
-    atomic_write_text(target, "old")
-
-    def fail(*args, **kwargs):
-        raise OSError(code, os.strerror(code))
-
-    import taichi_seg.runfolder as rec
-
-    if where == "fsync":
-        monkeypatch.setattr(os, "fsync", fail)
-        with pytest.raises(TaichiSegError) as info:
-            atomic_write_text(target, "new")
-    else:
-        with pytest.raises(TaichiSegError) as info:
-            rec._atomic_write(target, fail)  # the disk fills while the file is written
-    assert str(target) in str(info.value) and errno.errorcode[code] in str(info.value)
-    assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["manifest.json"]
 
 
 # ---- item 7: the run-folder lock -------------------------------------------------------------------

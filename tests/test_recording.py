@@ -12,7 +12,7 @@ import pytest
 from taichi_seg.errors import SimulationError, TaichiSegError
 from taichi_seg.params import load_params
 from taichi_seg.recording import Schedule, run_scenario
-from taichi_seg.runfolder import MANIFEST, SNAPSHOTS, TIMESERIES, TIMESERIES_HEADER, RunFolder, atomic_write_text
+from taichi_seg.runfolder import MANIFEST, SNAPSHOTS, TIMESERIES, TIMESERIES_HEADER, RunFolder
 from taichi_seg.scenarios import resolve
 
 pytest.importorskip("taichi")
@@ -124,17 +124,6 @@ def test_unwritable_folder_is_one_clean_error(tmp_path):
     with pytest.raises(TaichiSegError, match="not empty"):
         run_scenario("c2", out=tmp_path)
     assert [p.name for p in tmp_path.iterdir()] == ["file"]
-
-
-def test_atomic_write_and_open(tmp_path):
-    atomic_write_text(tmp_path / "a.txt", "one")
-    atomic_write_text(tmp_path / "a.txt", "two")
-    assert (tmp_path / "a.txt").read_text() == "two" and [p.name for p in tmp_path.iterdir()] == ["a.txt"]
-    with pytest.raises(TaichiSegError, match="not a run folder"):
-        RunFolder.open(tmp_path)
-    (tmp_path / MANIFEST).write_text("{")
-    with pytest.raises(TaichiSegError, match="unreadable manifest"):
-        RunFolder.open(tmp_path)
 
 
 def test_schedule_puts_events_on_whole_steps():
