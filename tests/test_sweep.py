@@ -270,3 +270,20 @@ def test_damaged_sweep_files_are_named(tmp_path, capsys):
         named = re.escape(str(out / "sweep.json")) + ": (unreadable|not a taichi-seg)"
         with pytest.raises(TaichiSegError, match=named):
             run_sweep(spec, out, CountingExecutor(), log=lambda s: None, figures=False)
+
+
+def test_a_point_is_strict_json_and_its_nan_comes_back(tmp_path):
+    """A fit that failed is NaN in the row: written null (strict JSON), read back as NaN."""
+    import math
+
+    from taichi_seg.sweep.folder import SweepFolder
+
+    folder = SweepFolder(tmp_path / "sw")
+    arrays = {"time": np.arange(3.0), "n_left": np.zeros((1, 2, 3)), "n0": np.ones((1, 2))}
+    folder.write_point("p0", {"status": "completed", "row": {"S_mean": math.nan, "b": np.float64(0.5),
+                                                             "regime": ""}}, arrays)
+    text = (folder.points / "p0.json").read_text()
+    assert "NaN" not in text and json.loads(text)["row"]["S_mean"] is None
+    meta, _ = folder.read_point("p0")
+    assert math.isnan(meta["row"]["S_mean"]) and meta["row"]["b"] == 0.5 and meta["row"]["regime"] == ""
+    assert folder.done() == {"p0"}
