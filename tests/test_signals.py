@@ -2,10 +2,11 @@
 long command, and a signal swallowed or deferred is acted on afterwards.
 
 The unit tests send real signals to this process. The command tests run ``taichi-seg`` as a
-subprocess, send the signal once the command prints that it has started, and check the exit status
-and what the command left: ``run`` and ``resume`` on a tiny system of the real engine; ``sweep``
-and ``reproduce`` with the engine replaced by a stand-in that waits (their signal path is the
-command's, not the engine's), so each finishes in seconds.
+subprocess, send the signal once the command has started (a checkpoint on disk, or a line on
+stderr), and check the exit status and what the command left: ``run`` and ``resume`` on a tiny
+system of the real engine (one engine start each, ~20 s of CPU, mostly compiling; the resume ones
+need a run first and are ``slow``); ``sweep`` and ``reproduce`` with the engine replaced by a
+stand-in that waits (their signal path is the command's, not the engine's), a few seconds each.
 """
 
 import json
@@ -184,6 +185,7 @@ def test_run_exits_143_on_sigterm(tmp_path):
     assert m["status"] == "failed" and "SIGTERM" in m["reason"] and "resume" in m["reason"]
 
 
+@pytest.mark.slow  # a run, then a resume of it: two starts of the engine (~20 s of CPU each)
 @pytest.mark.parametrize("sig, code", SIGNALS)
 def test_resume_exits_128_plus_the_signal(interrupted_run, tmp_path, sig, code):
     folder = tmp_path / "run"
