@@ -212,13 +212,14 @@ def cmd_table(args) -> None:
             f"{'yes' if n['matched'] else 'no'} | {r['wall_s'] / 60:.0f} |")
     lines += ["", "Stage 1 (the screen: 2 seeds x 300 s; seed means):", "",
               "| option | Gamma | light left 120 s | light left 300 s | dark left 120 s | dark left 300 s | "
-              "fitted b [1/s] | light misfit |", "|---" * 8 + "|"]
+              "fitted b [1/s] | light misfit | kappa [16-84 %] |", "|---" * 9 + "|"]
     for name in OPTIONS:
         for p in points(out / name / "stage1") if (out / name / "stage1").is_dir() else []:
             cells = [f"{np.nanmean(_at(p, sp, t)):.2f}" for sp in ("light",) for t in (120.0, 300.0)]
             cells += [f"{np.nanmean(_at(p, 'dark', t)):.2f}" for t in (120.0, 300.0)]
             lines.append(f"| {name} | {p['gamma']:.4f} | " + " | ".join(cells)
-                         + f" | {_f(p['row'].get('b'))} | {misfit(p):.3f} |")
+                         + f" | {_f(p['row'].get('b'))} | {misfit(p):.3f} | {_f(p['row'].get('kappa'), '{:.2f}')} "
+                         f"[{_f(p['row'].get('kappa_low'), '{:.2f}')}-{_f(p['row'].get('kappa_high'), '{:.2f}')}] |")
     paper = paper_light([120.0, 300.0, 600.0])
     lines += ["", f"The paper's light curve: {paper[0]:.2f} / {paper[1]:.2f} / {paper[2]:.3f} left at 120 / 300 / "
               "600 s (b = 0.01737, c = 3.117e-4, N0 = 50); its dark: >= 0.8 left at 600 s."]
