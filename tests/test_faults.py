@@ -19,17 +19,11 @@ from taichi_seg.analysis.synthetic import synthetic_c2_run
 from taichi_seg.errors import ConfigError, TaichiSegError
 from taichi_seg.params import load_params
 from taichi_seg.runfolder import CHECKPOINTS, LOCK, MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder, RunLock
+from cli_helpers import one_line as _one_line
 
 SHORT = ["--seconds", "0.1", "--quiet"]
 
 
-def _one_line(main, argv, capsys, *needles, rc=2):
-    assert main(argv) == rc
-    err = capsys.readouterr().err
-    assert err.startswith("taichi-seg: error:") and len(err.strip().splitlines()) == 1, err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 @pytest.fixture

@@ -10,6 +10,7 @@ import pytest
 from taichi_seg import cli, limits
 from taichi_seg.errors import ConfigError
 from taichi_seg.params import load_params
+from cli_helpers import one_line as _one_line
 
 GIB = 1 << 30
 
@@ -104,13 +105,6 @@ def test_physical_memory_falls_back_to_16_gib(monkeypatch):
     assert limits.physical_memory() == 16 * GIB
 
 
-def _one_line(main, argv, capsys, *needles, rc=2):
-    assert main(argv) == rc
-    err = capsys.readouterr().err
-    assert err.startswith("taichi-seg: error:") and len(err.strip().splitlines()) == 1, err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 @pytest.fixture
