@@ -505,12 +505,9 @@ class Simulation:
     def _pair_from(self, r, xi, vi, wzi, nu_i, j):
         """contact_force on a sphere with position xi, velocity vi, spin wzi and kinetic mu nu_i
         from sphere j (the caller hoists i's loads out of its neighbour loop)."""
-        nu = self.rp_nu[r][0]
-        if ti.static(self.nu_mean):
-            nu = 0.5 * (nu_i + self.rp_mu[r, self.species[r, j]][1])
         dr = self.nl.min_image(xi - self.x[r, j])
         return contact_force(dr, vi - self.v[r, j], wzi + self.w[r, j][2],
-                             self.d, self.radius, self.k, self.rp_gamma[r][0], self.m_bar, nu)
+                             self.d, self.radius, self.k, self.rp_gamma[r][0], self.m_bar, self._pair_nu(r, nu_i, j))
 
     @ti.func
     def _pair_nu(self, r, nu_i, j):
@@ -823,10 +820,10 @@ class Simulation:
             load, f_gravity, f_drive = plate[0], plate[1], plate[2]
             f_roll = ti.Vector([plate[3], plate[4]])
             # 2. kick
-            v_star = v + (dt / m) * (force + f_roll + ti.Vector([f_gravity + f_drive, 0.0]))
-            if ti.static(self.tilted):  # MODEL.md 3.5
-                v_star = v + (dt / m) * (force + f_roll + ti.Vector([f_gravity + f_drive + self.tilt_fx,
-                                                                     self.tilt_fy]))
+            f_plate = ti.Vector([f_gravity + f_drive, 0.0])
+            if ti.static(self.tilted):  # MODEL.md 3.5: the tilt's constant pull
+                f_plate += ti.Vector([self.tilt_fx, self.tilt_fy])
+            v_star = v + (dt / m) * (force + f_roll + f_plate)
             if ti.static(self.vertical):
                 w[0] += dt * torque[0] / self.inertia
                 w[1] += dt * torque[1] / self.inertia
