@@ -131,13 +131,18 @@ def _digest(value) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
+def _key_digests(manifest: Mapping[str, Any]) -> dict[str, str]:
+    """The digest of each of the manifest's :data:`IDENTITY_KEYS`."""
+    return {k: _digest(manifest.get(k)) for k in IDENTITY_KEYS}
+
+
 def new_identity(manifest: Mapping[str, Any], adopted: bool = False) -> dict:
     """A new run's identity: a random run id and the digest of the manifest's :data:`IDENTITY_KEYS`
     (``keys``: a digest per key, so that a changed manifest can say which key changed).
 
     ``adopted``: given to a folder written before run identities; its unmarked parts count as its own.
     """
-    keys = {k: _digest(manifest.get(k)) for k in IDENTITY_KEYS}
+    keys = _key_digests(manifest)
     identity = {"run": uuid.uuid4().hex[:12], "digest": _digest(keys), "keys": keys}
     if adopted:
         identity["adopted"] = utc_now()
@@ -429,7 +434,7 @@ class RunFolder:
         ident = self.identity
         if ident is None:
             return []
-        keys = {k: _digest(self.manifest.get(k)) for k in IDENTITY_KEYS}
+        keys = _key_digests(self.manifest)
         if _digest(keys) == ident["digest"]:
             return []
         recorded = ident.get("keys") if isinstance(ident.get("keys"), dict) else {}
@@ -649,7 +654,7 @@ class RunFolder:
         path = self.path / TIMESERIES
         if not path.exists():
             return []
-        rows, width, mine = [], len(TIMESERIES_COLUMNS), self.token
+        rows, width = [], len(TIMESERIES_COLUMNS)
         try:
             with open(path, newline="", encoding="utf-8") as fh:
                 reader = csv.reader(fh)
@@ -666,7 +671,7 @@ class RunFolder:
                         rows.append([float(r[0]), int(r[1]), int(r[2]), int(r[3]), *map(float, r[4:width])])
                     except ValueError as exc:
                         raise TaichiSegError(f"{path}: line {reader.line_num}: bad row ({exc})") from None
-                    if marked and r[-1] != mine and not self.owns(r[-1]):
+                    if marked and not self.owns(r[-1]):
                         raise TaichiSegError(f"{path}: line {reader.line_num}: a row that {self.foreign(r[-1])}")
         except UnicodeDecodeError as exc:
             raise TaichiSegError(f"{path}: not text (byte {exc.start} is not UTF-8): damaged?") from None
