@@ -13,8 +13,6 @@ from .errors import ConfigError, TaichiSegError
 from .params import PROFILE_HELP, PROFILES, parse_overrides, profile_overrides
 
 
-def _overrides(items) -> dict:
-    return parse_overrides(items, "--set")
 
 
 def _groups(text: str | None):
@@ -67,7 +65,7 @@ def cmd_run(args) -> int:
 
     path = run_scenario(
         args.scenario, seconds=args.seconds, replicas=args.replicas, seed=args.seed, variant=args.variant,
-        overrides={**_overrides(args.set), **profile_overrides(args.profile)}, n_smooth=args.n_smooth,
+        overrides={**parse_overrides(args.set), **profile_overrides(args.profile)}, n_smooth=args.n_smooth,
         n_rough=args.n_rough, groups=_groups(args.groups),
         out=args.out, arch=args.arch, threads=args.threads,
         snapshot_times=_times(args.snapshot_times, args.scenario, args.seconds),

@@ -160,8 +160,7 @@ class SubstrateParams:
                f'must be "deceleration" or "force" (got {self.rolling_friction!r})')
         for key in ("tilt_x", "tilt_y"):
             v = getattr(self, key)
-            _check(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                   and abs(v) <= MAX_TILT, f"substrate.{key}",
+            _check(math.isfinite(v) and abs(v) <= MAX_TILT, f"substrate.{key}",
                    f"must be an angle in [-{MAX_TILT}, {MAX_TILT}] rad (a slightly tilted plate, "
                    f"MODEL.md 3.5; got {v!r})")
 

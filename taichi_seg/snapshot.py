@@ -31,7 +31,8 @@ class Snapshot:
         kinetic: (R,) [J] translational + rotational kinetic energy (plate frame).
         elastic: (R,) [J] energy stored in the pair and wall springs now.
         work_drive: (R,) [J] work done on the spheres by the plate's pseudo-force since t = 0.
-        work_gravity: (R,) [J] work done by gravity along the hill's slopes (and a tilted plate's, MODEL.md 3.5) since t = 0.
+        work_gravity: (R,) [J] work done by gravity along the hill's slopes (and a tilted plate's,
+            MODEL.md 3.5) since t = 0.
         dissipation: channel -> (R,) [J], cumulative since t = 0 (see DISSIPATION_CHANNELS).
         initial_energy: (R,) [J] kinetic + elastic energy when the books were last reset.
         load_lifts: (R,) int, with contact.vertical_friction only (else None): sphere-steps since

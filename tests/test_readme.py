@@ -68,13 +68,13 @@ def test_quick_start_blocks_parse_and_match_ci():
 
 def _check_arguments(args) -> None:
     """What the command checks before it starts, without running it (no Taichi)."""
-    from taichi_seg.commands import _overrides
+    from taichi_seg.params import parse_overrides
     from taichi_seg.scenarios import resolve
     from taichi_seg.sweep.grid import parse_axis
 
     if args.command == "run":
         resolve(args.scenario, variant=args.variant, seconds=args.seconds, replicas=args.replicas,
-                overrides=_overrides(args.set))
+                overrides=parse_overrides(args.set))
     elif args.command == "sweep":
         for g in args.grid:
             parse_axis(g)

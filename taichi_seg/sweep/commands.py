@@ -17,8 +17,6 @@ from ..errors import ConfigError, TaichiSegError
 from ..params import PROFILE_HELP, PROFILES, parse_override, parse_overrides, profile_overrides
 
 
-def _overrides(items, option: str = "--set") -> dict:
-    return parse_overrides(items, option)
 
 
 def _stamp() -> str:
@@ -55,7 +53,7 @@ def cmd_sweep(args) -> int:
         raise ConfigError("sweep needs at least one --grid key=lo:hi:n")
     spec = SweepSpec(args.scenario, axes=tuple(parse_axis(g) for g in args.grid), seeds=args.seeds, seed=args.seed,
                      seconds=args.seconds, sample_every=args.sample_every, equilibration=args.equilibration,
-                     overrides={**_overrides(args.set), **profile_overrides(args.profile)},
+                     overrides={**parse_overrides(args.set), **profile_overrides(args.profile)},
                      n_smooth=args.n_smooth, n_rough=args.n_rough,
                      max_replicas=args.max_replicas, arch=args.arch, force=args.force)
     out = args.out or Path("recordings") / "sweeps" / f"{Path(args.scenario).stem}-{_stamp()}"
@@ -100,7 +98,7 @@ def cmd_calibrate(args) -> int:
     from .calibrate import DEFAULT_BOX, DEFAULT_CHOICES, calibrate
     from .grid import check_keys
 
-    ranges, picks, fixed = _ranges(args.range), _choices(args.choices), _overrides(args.fix, "--fix")
+    ranges, picks, fixed = _ranges(args.range), _choices(args.choices), parse_overrides(args.fix, "--fix")
     check_keys([("--fix", k) for k in fixed] + [("--range", k) for k in ranges] + [("--choices", k) for k in picks])
     # a key the user searches in one way replaces the default search of it in the other
     box = {k: v for k, v in DEFAULT_BOX.items() if k not in picks}
@@ -130,7 +128,7 @@ def cmd_threshold(args) -> int:
 
     gammas = parse_axis(f"drive.gamma={args.gamma}").values
     result = lone_sphere_thresholds(args.scenario, gammas, seconds=args.seconds, starts=args.starts,
-                                    overrides=_overrides(args.set), arch=args.arch, seed=args.seed)
+                                    overrides=parse_overrides(args.set), arch=args.arch, seed=args.seed)
     print(threshold_text(result))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1) + "\n")

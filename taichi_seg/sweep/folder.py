@@ -15,7 +15,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from ..errors import TaichiSegError
-from ..runfolder import write_json
+from ..runfolder import atomic_savez, read_npz, write_json
 
 
 def read_manifest(path: Path) -> dict:
@@ -59,8 +59,6 @@ class SweepFolder:
 
     def read_point(self, pid: str) -> tuple[dict, dict]:
         """(meta, arrays) of a finished point; TaichiSegError (one line) naming a damaged file."""
-        from ..runfolder import read_npz
-
         path = self.points / f"{pid}.json"
         try:
             meta = json.loads(path.read_text())
@@ -72,8 +70,6 @@ class SweepFolder:
         return meta, read_npz(self.points / f"{pid}.npz", ("time", "n_left", "n0"))
 
     def write_point(self, pid: str, meta: dict, arrays: Mapping[str, np.ndarray]) -> None:
-        from ..runfolder import atomic_savez
-
         self.points.mkdir(parents=True, exist_ok=True)
         atomic_savez(self.points / f"{pid}.npz", arrays)
         write_json(self.points / f"{pid}.json", meta)  # last: its presence marks the point done
