@@ -298,7 +298,7 @@ def summarize(out: Path, results: Path, extend: dict | None = None, partial: boo
             lines.append(f"| {kd[0]:.0e} | {dt_cell} | " + " | ".join(cells) + " |")
         lines.append("")
         if system == "c1":
-            lines += _c1_rate_table(pts, out, extend or {})
+            lines += _c1_rate_table(pts, extend or {})
         _figure(system, pts, results)
 
     (results / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
@@ -315,26 +315,14 @@ def summarize(out: Path, results: Path, extend: dict | None = None, partial: boo
 RATE_KEYS = ("msd_rate", "bond_tau", "mixing_slope")
 
 
-def _c1_rate_table(pts: dict, out: Path, extend: dict) -> list[str]:
+def _c1_rate_table(pts: dict, extend: dict) -> list[str]:
     """C1 rearrangement (issue 20): each window's rates against the reference (30-60 s) and against
     ``fast`` = (1e4, t_c/20) (60-120 s: the reference run is 60 s long)."""
-    from taichi_seg.analysis.run import read_run
-    from taichi_seg.params import params_from_dict
-
     for kd, v in pts.items():
         ext = extend.get(tag(*kd))
         if ext and "error" not in v and "msd_rate_60_120" not in v:
-            run = read_run(ext)
-            snaps = run.snapshots()
-            p = params_from_dict(run.params, str(Path(ext) / "manifest.json"))
-            from taichi_seg.analysis.neighbours import NeighbourStats
-
-            mix = np.array([[NeighbourStats(6).compute(snaps["position"][i, r],
-                                                       np.where(snaps["active"][i, r], snaps["species"][i, r], -1),
-                                                       box=run.box).mixing_index
-                             for i in range(len(snaps["time"]))] for r in range(snaps["position"].shape[1])])
-            rates = c1_rates(np.asarray(snaps["time"], float), snaps, mix, p.spheres.diameter, run.box)
-            v.update({k: r for k, r in rates.items() if k.endswith(("60_120", "_120"))})
+            rates = c1_point(Path(ext))
+            v.update({k: r for k, r in rates.items() if k.endswith("_120")})
             v["extended_from"] = str(ext)
     baselines = {"30_60": REFERENCE, "60_120": (1.0e4, 20.0)}
     head = []

@@ -131,7 +131,7 @@ def cmd_run(args) -> None:
         s1 = out / name / "stage1"
         if _sweep(s1, sets, grid, *STAGES["stage1"], log) != 0:
             continue
-        grid2 = (out / name / "stage2-grid.txt")
+        grid2 = out / name / "stage2-grid.txt"
         if not grid2.exists():
             grid2.write_text(stage2_grid(points(s1)) + "\n")
         _sweep(out / name / "stage2", sets, grid2.read_text().strip(), *STAGES["stage2"], log)
@@ -215,8 +215,7 @@ def cmd_table(args) -> None:
               "fitted b [1/s] | light misfit | kappa [16-84 %] |", "|---" * 9 + "|"]
     for name in OPTIONS:
         for p in points(out / name / "stage1") if (out / name / "stage1").is_dir() else []:
-            cells = [f"{np.nanmean(_at(p, sp, t)):.2f}" for sp in ("light",) for t in (120.0, 300.0)]
-            cells += [f"{np.nanmean(_at(p, 'dark', t)):.2f}" for t in (120.0, 300.0)]
+            cells = [f"{np.nanmean(_at(p, sp, t)):.2f}" for sp in ("light", "dark") for t in (120.0, 300.0)]
             lines.append(f"| {name} | {p['gamma']:.4f} | " + " | ".join(cells)
                          + f" | {_f(p['row'].get('b'))} | {misfit(p):.3f} | {_f(p['row'].get('kappa'), '{:.2f}')} "
                          f"[{_f(p['row'].get('kappa_low'), '{:.2f}')}-{_f(p['row'].get('kappa_high'), '{:.2f}')}] |")
