@@ -110,7 +110,7 @@ def c2_point(folder: Path) -> dict:
     return out
 
 
-def c1_point(folder: Path) -> dict:
+def c1_point(folder: Path, windows=C1_RATE_WINDOWS) -> dict:
     from taichi_seg.params import GRAVITY, params_from_dict
     from taichi_seg.analysis.neighbours import NeighbourStats
     from taichi_seg.analysis.run import read_run
@@ -163,12 +163,12 @@ def c1_point(folder: Path) -> dict:
         for ch in ("normal", "tangential", "substrate", "walls"):
             out[f"share_{ch}"] = _mean_se(rate(f"diss_{ch}") / p_in)
     out["energy_residual"] = max(_energy_residual(run.series))
-    out.update(c1_rates(times, snaps, series["mixing"], p.spheres.diameter, run.box))
+    out.update(c1_rates(times, snaps, series["mixing"], p.spheres.diameter, run.box, windows))
     return out
 
 
-def c1_rates(times, snaps, mixing, diameter, box) -> dict:
-    """Rearrangement rates per window of :data:`C1_RATE_WINDOWS`, mean ± se over seeds: the growth
+def c1_rates(times, snaps, mixing, diameter, box, windows=C1_RATE_WINDOWS) -> dict:
+    """Rearrangement rates per window (default :data:`C1_RATE_WINDOWS`), mean ± se over seeds: the growth
     of the relative MSD (both species, the replica's mean shift removed) [d^2/s], the decay time of
     the bonds kept [s] (bonds ~ exp(-t/tau) between the two snapshots), the mixing-index slope [1/s].
     MSD and bonds are counted from the first snapshot; two-point estimates (MODEL.md §9)."""
@@ -177,7 +177,7 @@ def c1_rates(times, snaps, mixing, diameter, box) -> dict:
     st = structure_series({k: snaps[k] for k in ("position", "species", "active", "time")}, diameter, box=None)
     msd = 0.5 * (st["msd_relative_light"] + st["msd_relative_dark"])  # (R, T) [d^2]
     out = {}
-    for a, b in C1_RATE_WINDOWS:
+    for a, b in windows:
         ia, ib = int(np.argmin(np.abs(times - a))), int(np.argmin(np.abs(times - b)))
         key = f"{int(a)}_{int(b)}"
         if abs(times[ia] - a) > 1.0 or abs(times[ib] - b) > 1.0:

@@ -1,0 +1,256 @@
+"""C1 on the flat plate: what a real plate has that the ideal one lacks, ranked by how much faster
+(or slower) each makes the pack rearrange (issue 20 item 3).
+
+Every option is one named setting, off by default, run at matched conditions against the base:
+the paper's 1000 + 1000 segregated pack (scenario ``c1``), seeds 0 and 1 (two replicas in one
+launch), profile ``fast`` (k = 1e4 m g/d, dt = t_c/20), snapshots at the gallery's times (30, 60,
+120, 180, ..., 360 s). The base is the gallery's own C1 run at the paper's length (960 s, the same
+seeds, numerics and snapshot times: docs/results/paper), so it costs nothing here.
+
+Observables (benchmarks/convergence/summarize.py ``c1_point``, the convergence study's estimators,
+two-point between snapshots, mean ± se over the 2 seeds): the growth rate of the relative MSD
+(both species, each replica's mean shift removed, counted from the 30 s snapshot) [d^2/s], the
+mixing-index slope [1/s], the bond decay time [s], per window 30-60, 60-120, 120-360 s; the mixing
+index at each snapshot; the cycle-averaged KE over 30-60 s [m g d].
+
+Runs are planned to 360 s and may be stopped part-way (``--stop-at T``: Ctrl-C once the run has
+passed T, which checkpoints it); ``run`` again continues them with ``taichi-seg resume``.
+
+    python docs/results/c1-mixing/rank.py run --out DIR [--only vf,tilt-x] [--stop-at 125]
+    python docs/results/c1-mixing/rank.py table --out DIR --base FOLDER [--extra NAME=FOLDER] \
+        --results docs/results/c1-mixing
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[3]
+sys.path.insert(0, str(ROOT / "benchmarks" / "convergence"))
+
+#: the paper's drive: Gamma = A omega^2 / g = 0.130 +- 0.005 at f = 1.339 Hz
+FREQUENCY, GRAVITY = 1.339, 9.81
+
+
+def amplitude(gamma: float) -> float:
+    """The drive amplitude [m] that gives ``gamma`` at the paper's frequency."""
+    return gamma * GRAVITY / (2 * math.pi * FREQUENCY) ** 2
+
+
+#: option -> (scenario, --set overrides, what it adds and why it is inside the paper's stated values)
+OPTIONS = {
+    "vf": ("c1", ["contact.vertical_friction=true"],
+           "vertical contact friction (MODEL.md 4.3): real spheres' friction acts on the whole slip"),
+    "tilt-x": ("c1", ["substrate.tilt_x=0.001"],
+               "plate tilted 1e-3 rad along the drive (MODEL.md 3.5): a level plate's tolerance"),
+    "tilt-y": ("c1", ["substrate.tilt_y=0.001"], "plate tilted 1e-3 rad across the drive (MODEL.md 3.5)"),
+    "gamma0.135": ("c1", [f"drive.amplitude={amplitude(0.135)!r}"], "Gamma at the top of the paper's 0.130 +- 0.005"),
+    "gamma0.125": ("c1", [f"drive.amplitude={amplitude(0.125)!r}"], "Gamma at the bottom of 0.130 +- 0.005"),
+    "ew0.5": ("c1", ["contact.wall_restitution=0.5"], "softer, lossier side walls (e_w = 0.5; MODEL.md 5)"),
+    "nuw0.3": ("c1", ["contact.wall_friction=0.3"], "rougher side walls (nu_w = 0.3 against mu_k = 0.10-0.12)"),
+    "nuk0.5": ("c1", ["contact.sphere_friction=0.5"], "sphere-sphere friction nu_k = 0.5, the top of MODEL.md 4.2's range"),
+}
+#: rows that are not options run here: the base and the existing disordered start (scenario c1-disordered)
+OTHERS = {"base": "the paper's C1 on an ideal plate (the gallery's 960 s run)",
+          "disordered": "a disordered start (scenario c1-disordered: random packing, same counts)"}
+SEEDS, SECONDS = 2, 360.0
+SNAPSHOT_TIMES = "30,60,120,180,240,300,360"
+WINDOWS = ((30.0, 60.0), (60.0, 120.0), (120.0, 360.0))
+TIMES = (60.0, 120.0, 180.0, 240.0, 300.0, 360.0)
+
+
+def _exe() -> str:
+    return str(Path(sys.executable).with_name("taichi-seg"))
+
+
+def _manifest(folder: Path) -> dict:
+    try:
+        return json.loads((folder / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _launch(cmd: list[str], folder: Path, stop_at: float | None) -> int:
+    """Run ``cmd``; with ``stop_at``, interrupt it (SIGINT: checkpoint, exit 130) once the run's
+    manifest says it has passed ``stop_at`` simulated seconds."""
+    proc = subprocess.Popen(cmd)
+    while proc.poll() is None:
+        time.sleep(10)
+        if stop_at is not None and (_manifest(folder).get("progress_time") or 0.0) >= stop_at:
+            proc.send_signal(signal.SIGINT)
+            return proc.wait()
+    return proc.returncode
+
+
+def cmd_run(args) -> None:
+    out = Path(args.out)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    only = args.only.split(",") if args.only else list(OPTIONS)
+    for name in only:
+        scenario, sets, _ = OPTIONS[name]
+        folder = out / "runs" / name
+        man = _manifest(folder)
+        if man.get("status") == "completed" or (args.stop_at and (man.get("progress_time") or 0) >= args.stop_at):
+            continue
+        if folder.exists():
+            cmd = [_exe(), "resume", str(folder), "--quiet"]
+        else:
+            cmd = [_exe(), "run", scenario, "--replicas", str(SEEDS), "--seed", "0", "--threads", "1",
+                   "--profile", "fast", "--seconds", str(SECONDS), "--snapshot-times", SNAPSHOT_TIMES,
+                   "--out", str(folder), "--quiet"]
+            for s in sets:
+                cmd += ["--set", s]
+        t0 = time.time()
+        rc = _launch(cmd, folder, args.stop_at)
+        man = _manifest(folder)
+        with (out / "runs.log").open("a") as fh:
+            fh.write(json.dumps({"option": name, "cmd": cmd, "rc": rc, "wall_s": round(time.time() - t0, 1),
+                                 "progress_time": man.get("progress_time"),
+                                 "at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}) + "\n")
+
+
+def _walls(out: Path) -> dict:
+    """option -> [wall seconds, simulated seconds reached] summed over its launches (runs.log)."""
+    walls: dict = {}
+    log = out / "runs.log"
+    for line in log.read_text().splitlines() if log.exists() else []:
+        e = json.loads(line)
+        w = walls.setdefault(e["option"], [0.0, 0.0])
+        w[0] += e["wall_s"]
+        w[1] = max(w[1], e.get("progress_time") or 0.0)
+    return walls
+
+
+def option_row(folder: Path) -> dict:
+    """Every C1 observable of one run folder (complete or stopped part-way)."""
+    from summarize import c1_point
+
+    v = c1_point(folder, WINDOWS)
+    t = v["times"]
+    near = {tt: min(range(len(t)), key=lambda i: abs(t[i] - tt)) for tt in TIMES}
+    v["mixing_at"] = {f"{tt:g}": v["mixing_series"][i] for tt, i in near.items() if abs(t[i] - tt) < 1.0}
+    v["reached"] = max(t)
+    return v
+
+
+def _fmt(ms, digits=2) -> str:
+    if ms is None:
+        return "–"
+    m, s = ms
+    if not math.isfinite(m):
+        return "–"
+    return f"{m:.{digits}g} ± {s:.1g}" if math.isfinite(s) else f"{m:.{digits}g}"
+
+
+def cmd_table(args) -> None:
+    out, res = Path(args.out), Path(args.results)
+    res.mkdir(parents=True, exist_ok=True)
+    folders = {"base": Path(args.base)}
+    folders.update({n: out / "runs" / n for n in OPTIONS if (out / "runs" / n / "manifest.json").exists()})
+    folders.update(dict((k, Path(v)) for k, v in (e.split("=", 1) for e in args.extra)))
+    walls = _walls(out)
+    rows = {}
+    for name, folder in folders.items():
+        v = option_row(folder)
+        man = _manifest(folder)
+        v["wall_s"], v["status"] = walls.get(name, [man.get("wall_seconds"), None])[0], man.get("status")
+        v["overrides"] = OPTIONS.get(name, (None, [], ""))[1]
+        v["what"] = OPTIONS[name][2] if name in OPTIONS else OTHERS.get(name, "")
+        rows[name] = {k: x for k, x in v.items() if not k.endswith("_series")} | {"mixing_series": v["mixing_series"]}
+    base = rows["base"]
+
+    def rel(v, key):
+        a, b = v.get(key), base.get(key)
+        if not a or not b or not math.isfinite(a[0]) or not b[0]:
+            return math.nan
+        return a[0] / b[0] - 1.0
+
+    for v in rows.values():
+        v["rel_msd_30_120"] = rel(v, "msd_rate_30_60"), rel(v, "msd_rate_60_120")
+        ok = [x for x in v["rel_msd_30_120"] if math.isfinite(x)]
+        v["rank_key"] = sum(ok) / len(ok) if ok else math.nan
+    order = sorted(rows, key=lambda n: (n != "base", -(rows[n]["rank_key"] if math.isfinite(rows[n]["rank_key"]) else -9)))
+    (res / "summary.json").write_text(json.dumps({"rows": rows, "order": order, "windows": WINDOWS,
+                                                   "snapshot_times": SNAPSHOT_TIMES}, indent=1, default=float) + "\n")
+    head = ["option", "reached [s]"]
+    for a, b in WINDOWS:
+        head += [f"MSD rate {a:g}-{b:g} s [d²/s]", f"mixing slope {a:g}-{b:g} s [1/s]"]
+    head += ["MSD rate vs base (30-60 / 60-120)", "KE 30-60 s [m g d]", "mixing index at 60 / 120 / 360 s", "wall [min]"]
+    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    for n in order:
+        v = rows[n]
+        cells = [n, f"{v['reached']:.0f}"]
+        for a, b in WINDOWS:
+            key = f"{int(a)}_{int(b)}"
+            cells += [_fmt(v.get(f"msd_rate_{key}")), _fmt(v.get(f"mixing_slope_{key}"))]
+        r = v["rel_msd_30_120"]
+        cells.append(" / ".join("–" if not math.isfinite(x) else f"{x:+.0%}" for x in r))
+        cells.append(_fmt(v.get("ke_cycle"), 3))
+        cells.append(" / ".join(f"{v['mixing_at'][t]:.3f}" if t in v["mixing_at"] else "–" for t in ("60", "120", "360")))
+        cells.append("–" if not v["wall_s"] else f"{v['wall_s'] / 60:.0f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    (res / "table.md").write_text("\n".join(lines) + "\n")
+    _figure(rows, order, res)
+    print("\n".join(lines))
+
+
+def _figure(rows: dict, order: list, res: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for j, (key, label) in enumerate((("msd_rate", "relative-MSD rate [d²/s]"), ("mixing_slope", "mixing-index slope [1/s]"))):
+        ax = axes[j]
+        for k, (a, b) in enumerate(WINDOWS):
+            w = f"{int(a)}_{int(b)}"
+            xs, ys, es = [], [], []
+            for i, n in enumerate(order):
+                v = rows[n].get(f"{key}_{w}")
+                if v and math.isfinite(v[0]):
+                    xs.append(i + 0.25 * (k - 1))
+                    ys.append(v[0])
+                    es.append(v[1] if math.isfinite(v[1]) else 0.0)
+            ax.errorbar(xs, ys, yerr=es, fmt="o", ms=4, capsize=2, label=f"{a:g}-{b:g} s")
+        base = rows["base"].get(f"{key}_30_60")
+        if base:
+            ax.axhline(base[0], color="0.6", lw=0.8, ls="--")
+        ax.set_xticks(range(len(order)), order, rotation=45, ha="right")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=7)
+    fig.suptitle("C1 (1000 + 1000, flat plate, Gamma 0.130, profile fast, seeds 0-1): rates by option", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(res / "fig_rates_by_option.png", dpi=130)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run")
+    r.add_argument("--out", required=True)
+    r.add_argument("--only", default="", help="options to run, comma-separated (default: all, in order)")
+    r.add_argument("--stop-at", type=float, default=None, help="stop each run once past this simulated time [s]")
+    t = sub.add_parser("table")
+    t.add_argument("--out", required=True)
+    t.add_argument("--base", required=True, help="the base run folder (the gallery's C1 run)")
+    t.add_argument("--extra", action="append", default=[], metavar="NAME=FOLDER",
+                   help="another run at the same numerics and seeds (e.g. disordered=wip/c1-disordered)")
+    t.add_argument("--results", required=True)
+    args = ap.parse_args(argv)
+    cmd_run(args) if args.cmd == "run" else cmd_table(args)
+    return 0
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("PYTHONUNBUFFERED", "1")
+    sys.exit(main())
