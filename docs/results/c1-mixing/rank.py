@@ -9,7 +9,7 @@ seeds, numerics and snapshot times: docs/results/paper), so it costs nothing her
 
 Observables (benchmarks/convergence/summarize.py ``c1_point``, the convergence study's estimators,
 two-point between snapshots, mean ± se over the 2 seeds): the growth rate of the relative MSD
-(both species, each replica's mean shift removed, counted from the 30 s snapshot) [d^2/s], the
+(both species, each replica's mean shift removed, counted from t = 0, as in the convergence study) [d^2/s], the
 mixing-index slope [1/s], the bond decay time [s], per window 30-60, 60-120, 120-360 s; the mixing
 index at each snapshot; the cycle-averaged KE over 30-60 s [m g d].
 
