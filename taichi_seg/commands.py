@@ -7,12 +7,35 @@ messages and the progress bar go to stderr.
 
 from __future__ import annotations
 
+import functools
 import sys
 
 from .errors import ConfigError, TaichiSegError
 from .params import PROFILE_HELP, PROFILES, parse_overrides, profile_overrides
 
 
+def cli_flags(**flags: str):
+    """Decorator of a subcommand: a ConfigError about a library argument (``exc.argument``, the
+    first word of its message) names the command's option for it instead.
+
+    ``overrides`` becomes ``--set`` and any other argument ``--`` plus its name with hyphens
+    (``n_smooth`` -> ``--n-smooth``) unless ``flags`` maps it (``overrides="--fix"``).
+    """
+    table = {"overrides": "--set", **flags}
+
+    def decorate(command):
+        @functools.wraps(command)
+        def run(args) -> int:
+            try:
+                return command(args)
+            except ConfigError as exc:
+                name, message = exc.argument, str(exc)
+                if not name or not message.startswith(name) or message[len(name):][:1] not in (" ", ":"):
+                    raise
+                flag = table.get(name, "--" + name.replace("_", "-"))
+                raise ConfigError(flag + message[len(name):]) from exc
+        return run
+    return decorate
 
 
 def _groups(text: str | None):
@@ -60,6 +83,7 @@ def movie_observers(movie: bool) -> list:
     return [movie_factory()]
 
 
+@cli_flags()
 def cmd_run(args) -> int:
     from .recording import progress_wanted, run_scenario
 

@@ -8,7 +8,17 @@ class TaichiSegError(Exception):
 
 
 class ConfigError(TaichiSegError, ValueError):
-    """A configuration is invalid: unknown key, wrong type or unphysical value (names key and file)."""
+    """A configuration is invalid: unknown key, wrong type or unphysical value (names key and file).
+
+    Attributes:
+        argument: the name of the library argument at fault (``"overrides"``, ``"seconds"``),
+            or None; when set, the message starts with it, so a front end can put its own
+            option's name in its place (``taichi_seg.commands.cli_flags``).
+    """
+
+    def __init__(self, *args, argument: str | None = None):
+        super().__init__(*args)
+        self.argument = argument
 
 
 class SimulationError(TaichiSegError, RuntimeError):

@@ -140,6 +140,14 @@ def check(cost: Cost, params, *, force: bool = False, seconds: float | None = No
                           f"{MEMORY_FRACTION:.0%} of this machine's {_gib(have)}{hint}")
 
 
+def estimate_and_check(params, *, force: bool = False, **inputs) -> Cost:
+    """:func:`estimate` from ``inputs`` (its keywords), then :func:`check` with the driven
+    ``inputs["seconds"]``: the one call a resolver needs. Returns the cost."""
+    cost = estimate(params, **inputs)
+    check(cost, params, force=force, seconds=inputs.get("seconds"))
+    return cost
+
+
 def _gib(n: float) -> str:
     return f"{n / (1 << 30):.3g} GiB"
 

@@ -63,6 +63,18 @@ def test_a_soft_limit_is_one_line_that_force_lifts(c2, ram, change, needle):
     limits.check(cost, c2, force=True)
 
 
+def test_estimate_and_check_is_estimate_then_check(c2, ram):
+    """The resolver's one call: the same cost as :func:`estimate`, refused as :func:`check`
+    refuses it, with the driven seconds in the message and ``force`` passed on."""
+    args = dict(replicas=4.0, n_slots=100.0, seconds=10.0, equilibration=1.0, sample_every=1.0, snapshot_every=0.0)
+    assert limits.estimate_and_check(c2, **args) == _cost(c2)
+    long = {**args, "seconds": 1e12}
+    with pytest.raises(ConfigError, match="1e[+]12 s driven"):
+        limits.estimate_and_check(c2, **long)
+    with pytest.raises(ConfigError, match="cannot run here"):  # force lifts the step limit, not the memory
+        limits.estimate_and_check(c2, force=True, **long)
+
+
 def test_more_memory_than_the_machine_has_is_refused_even_with_force(c2, ram):
     cost = limits.Cost(**{**_cost(c2).__dict__, "memory": 17 * GIB})
     with pytest.raises(ConfigError, match="cannot run here"):

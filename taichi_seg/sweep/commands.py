@@ -13,6 +13,7 @@ import shlex
 import sys
 from pathlib import Path
 
+from ..commands import cli_flags
 from ..errors import ConfigError, TaichiSegError
 from ..params import PROFILE_HELP, PROFILES, parse_override, parse_overrides, profile_overrides
 
@@ -45,6 +46,7 @@ def _add_execution(p) -> None:
     p.add_argument("--profile", choices=tuple(PROFILES), help=PROFILE_HELP + " (none: the configs')")
 
 
+@cli_flags()
 def cmd_sweep(args) -> int:
     from .core import SweepSpec, run_sweep
     from .grid import parse_axis
@@ -94,6 +96,7 @@ def _choices(items) -> dict:
     return out
 
 
+@cli_flags(overrides="--fix")
 def cmd_calibrate(args) -> int:
     from .calibrate import DEFAULT_BOX, DEFAULT_CHOICES, calibrate
     from .grid import check_keys
@@ -122,6 +125,7 @@ def cmd_calibrate(args) -> int:
     return 0
 
 
+@cli_flags()
 def cmd_threshold(args) -> int:
     from .grid import parse_axis
     from .threshold import lone_sphere_thresholds, threshold_text

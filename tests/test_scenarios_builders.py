@@ -1,7 +1,8 @@
-"""Scenarios: TOML loading, the numpy initial-state builders, and the protocol on the engine.
+"""Scenario builders: the numpy initial states of a plan (MODEL.md section 9), without Taichi.
 
-The builders are checked without Taichi (lattice fits without overlaps, C1 segregated, C2 mixed,
-per-replica seeds); one small C1 equilibration on the engine checks overlaps stay below the guard.
+The lattice fits without overlaps, C1 starts segregated and C2 mixed, each replica draws from its
+own seed, empty slots stay empty, the disordered pack has no lattice, and the overlap check sees
+the periodic seam.
 """
 
 import math
@@ -11,29 +12,13 @@ import pytest
 
 from taichi_seg.errors import ConfigError
 from taichi_seg.params import ABSENT, GRAVITY, ROUGH, SMOOTH
-from taichi_seg.scenarios import load_scenario, list_scenarios, resolve, shipped_scenarios
+from taichi_seg.scenarios import resolve
 from taichi_seg.scenarios.builders import (assign_species, initial_state, lattice_sites, max_overlap,
                                            triangular_lattice)
-from taichi_seg.scenarios.protocol import equilibration_params
 
 #: A C1 with a tenth of the area (L/5 x W/2) and a tenth of the spheres: the same ~80 % cover. (The
 #: engine's own default start lattice holds only 195 spheres here: protocol.new_simulation copes.)
 SMALL_C1 = {"box.length": 0.2873 / 5, "box.width": 0.1123 / 2}
-
-
-def test_shipped_scenarios_load():
-    assert {"c1", "c2", "c2-light"} <= set(shipped_scenarios())
-    c1, c2, light = (load_scenario(n) for n in ("c1", "c2", "c2-light"))
-    assert (c1.n_smooth, c1.n_rough, c1.arrangement, c1.seconds) == (1000, 1000, "segregated", 960.0)
-    assert c1.snapshot_times == (60.0, 360.0, 960.0)
-    assert (c2.n_smooth, c2.n_rough, c2.arrangement, c2.replicas, c2.seconds) == (50, 50, "mixed", 4, 600.0)
-    assert set(c2.variants) == {"no-sliding", "no-rolling-friction"}
-    assert c2.variants["no-sliding"].overrides == {"substrate.sliding": False}
-    assert [g.n_smooth for g in light.groups] == [25, 50, 75, 100]
-    assert all(g.n_rough == 0 for g in light.groups)
-    assert light.config == "c2" and light.variants.keys() == c2.variants.keys()  # inherited via extends
-    names = [n for n, _, _ in list_scenarios()]
-    assert names == shipped_scenarios()
 
 
 def test_c1_fills_80_percent_without_overlap():
@@ -111,59 +96,6 @@ def test_c2_light_groups_leave_empty_slots():
     assert [g.n_smooth for g in small.groups] == [3, 4] and small.n_slots == 4
 
 
-def test_user_scenario_file(tmp_path):
-    (tmp_path / "mine.toml").write_text(
-        'extends = "c2"\ndescription = "mine"\nseconds = 5.0\n[spheres]\nn_smooth = 7\nn_rough = 3\n'
-        '[overrides]\n"drive.amplitude" = 0.02\n[variants.wet]\ndescription = "e lower"\n'
-        'overrides = { "contact.restitution" = 0.5 }\n')
-    sc = load_scenario(tmp_path / "mine.toml")
-    assert (sc.name, sc.seconds, sc.n_smooth, sc.n_rough) == ("mine", 5.0, 7, 3)
-    plan = resolve(sc, variant="wet", overrides={"drive.frequency": 2.0})
-    p = plan.params()
-    assert (p.drive.amplitude, p.contact.restitution, p.drive.frequency, p.hill.height) == (0.02, 0.5, 2.0, 0.0022)
-    (tmp_path / "bad.toml").write_text('config = "c2"\nsecnds = 5\n')
-    with pytest.raises(ConfigError, match="unknown key 'secnds'"):
-        load_scenario(tmp_path / "bad.toml")
-    with pytest.raises(ConfigError, match="no such file"):
-        load_scenario(tmp_path / "missing.toml")
-
-
-def test_equilibration_is_frictionless_and_undriven():
-    p = resolve("c2", variant="no-sliding").params()
-    q = equilibration_params(p)
-    assert q.drive.amplitude == 0.0 and q.substrate.sliding
-    assert all(getattr(s, k) == 0.0 for s in q.species for k in ("mu_s", "mu_k", "mu_r"))
-    assert q.hill.height == p.hill.height  # the slope stays on
-
-
-@pytest.mark.slow  # ~25 s: equilibrates the full 2000-sphere C1 (CI runs it in the slow pass)
-def test_c1_overlaps_below_guard_after_equilibration():
-    """A tenth of C1 (200 spheres, same cover) settles 0.3 s on the engine without tripping the guard."""
-    pytest.importorskip("taichi")
-    from taichi_seg.scenarios.protocol import prepare
-
-    plan = resolve("c1", overrides=SMALL_C1, n_smooth=100, n_rough=100, equilibration=0.3)
-    params = plan.params()
-    prepared = prepare(plan, params, arch="cpu", threads=1)
-    snap = prepared.simulation.snapshot()
-    guard = params.numerics.max_overlap
-    assert prepared.overlap_after_equilibration[0] < guard
-    assert max_overlap(snap.position, snap.active, params)[0] < guard
-    x, sp = snap.position[0, :, 0], snap.species[0]
-    assert x[sp == ROUGH].max() <= x[sp == SMOOTH].min()
-    assert np.all(snap.angular_velocity == 0.0) and snap.time == 0.0
-
-
-@pytest.mark.slow
-def test_full_c1_equilibration_overlaps_below_guard():
-    from taichi_seg.scenarios.protocol import prepare
-
-    plan = resolve("c1")
-    params = plan.params()
-    prepared = prepare(plan, params, arch="cpu")
-    assert prepared.overlap_after_equilibration[0] < params.numerics.max_overlap
-
-
 def test_disordered_pack_has_no_lattice_and_no_overlap():
     """fill = "disordered" (MODEL.md §9 start layouts): 80 % area, no overlap above the tolerance,
     inside the rectangle, and far from the triangular lattice's order (psi6_global 1)."""
@@ -187,8 +119,6 @@ def test_disordered_pack_has_no_lattice_and_no_overlap():
 
 def test_c1_disordered_scenario_starts_without_a_lattice():
     from taichi_seg.analysis.structure import structure
-    from taichi_seg.scenarios import resolve
-    from taichi_seg.scenarios.builders import initial_state
 
     plans = {name: resolve(name, n_smooth=120, n_rough=120, overrides={"box.length": 0.08, "box.width": 0.06})
              for name in ("c1", "c1-disordered")}
