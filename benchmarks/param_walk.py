@@ -13,6 +13,10 @@ with what they call) is a side branch, not the path to the kernels, and is left 
 
     python benchmarks/param_walk.py           # the walk, one line per step, then rooms and moves
     python benchmarks/param_walk.py --json    # the same as JSON
+
+Issue 24: 8 rooms, 25 moves before the split of ``scenarios/``; 8 rooms, 21 moves after it (one
+call into ``limits`` instead of two; ``plan.params()`` hands back the Params ``resolve`` checked
+instead of loading and validating the config a second time).
 """
 
 from __future__ import annotations
