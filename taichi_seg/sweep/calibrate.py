@@ -41,6 +41,7 @@ import json
 import math
 import sys
 import time as _time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -270,6 +271,51 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
         target: "fractions" (the paper's curves) or "anatomy" (light rate and kappa, MODEL.md 13).
     """
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
+    box, choices, fixed = _search_space(box, choices, fixed)
+    check_search(scenario, box, choices, fixed)
+    if points < 2:
+        raise ConfigError("--points must be at least 2 (one per stage)")
+    if target not in TARGETS:
+        raise ConfigError(f"--target must be one of {', '.join(TARGETS)} (got {target!r})")
+    prefix = "" if seed == 0 else f"seed{seed}-"  # seed 0 keeps the original layout
+    stages = _Stages.of(points, coarse_fraction, refine, seconds, seeds, coarse_seconds, coarse_seeds)
+    if "numerics.dt" not in fixed:
+        fixed["numerics.dt"] = _one_dt(scenario, box, fixed)
+    out = Path(out)
+    t0 = _time.perf_counter()
+    common = dict(scenario=scenario, seed=seed, sample_every=sample_every, overrides=fixed,
+                  max_replicas=max_replicas, n_smooth=n_smooth, n_rough=n_rough, equilibration=equilibration)
+    log(f"calibrate: stage 1 {stages.n1} points x {stages.coarse_seeds} seeds x {stages.coarse_seconds:g} s, "
+        f"stage 2 {stages.n2} points x {seeds} seeds x {seconds:g} s ({stages.replica_seconds:.0f} "
+        f"replica-seconds simulated)")
+    spec1 = SweepSpec(points=tuple(_sample(box, choices, stages.n1, seed)), seeds=stages.coarse_seeds,
+                      seconds=stages.coarse_seconds, **common)
+    scored1, _ = _run_stage(spec1, out, f"{prefix}stage1", executor, log, command, target)
+    if not scored1:
+        raise ConfigError("calibrate: stage 1 produced no finished point")
+    spec2 = SweepSpec(points=tuple(_refined_points(scored1, box, choices, stages, seed, shrink)), seeds=seeds,
+                      seconds=seconds, **common)
+    scored2, table = _run_stage(spec2, out, f"{prefix}stage2", executor, log, command, target)
+    best = scored2[0] if scored2 else scored1[0]
+    wall = _time.perf_counter() - t0
+    core_seconds = _core_seconds(out / f"{prefix}stage1") + _core_seconds(out / f"{prefix}stage2")
+    best_plan = plan_sweep(spec2 if scored2 else spec1)
+    result = _result(scenario, best, best_plan, stages, box=box, choices=choices, fixed=fixed, points=points,
+                     shrink=shrink, seed=seed, sample_every=sample_every, core_seconds=core_seconds, wall=wall,
+                     out=out, scored1=scored1, scored2=scored2, table=table, target=target)
+    write_json(out / "calibration.json", result)
+    if result_path is not None:
+        write_json(Path(result_path), result)
+    log(f"calibrate: best misfit {best['misfit']:.3f} (light rms {best['light_rms']:.3f}, dark left "
+        f"{best['dark_end']:.2f}, kappa {best.get('kappa', math.nan):.2f}, {best.get('regime') or 'no'} regime) "
+        f"-> {result['verdict']}; {wall:.0f} s wall; table.csv holds {len(table)} points")
+    return result
+
+
+def _search_space(box: Mapping[str, tuple] | None, choices: Mapping[str, tuple] | None,
+                  fixed: Mapping[str, Any] | None) -> tuple[dict, dict, dict]:
+    """The box and the choices (the defaults unless given), less the keys that ``fixed`` pins;
+    a key both pinned and searched with a range of its own is an error."""
     box = dict(DEFAULT_BOX if box is None else box)
     choices = dict(DEFAULT_CHOICES if choices is None else choices)
     fixed = dict(fixed or {})
@@ -278,64 +324,85 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
             raise ConfigError(f"{k} is both fixed and searched; give it once")
         box.pop(k, None)
         choices.pop(k, None)
-    check_search(scenario, box, choices, fixed)
-    if points < 2:
-        raise ConfigError("--points must be at least 2 (one per stage)")
-    if target not in TARGETS:
-        raise ConfigError(f"--target must be one of {', '.join(TARGETS)} (got {target!r})")
-    prefix = "" if seed == 0 else f"seed{seed}-"  # seed 0 keeps the original layout
-    n1 = max(1, min(points - 1, int(round(points * coarse_fraction))))
-    n2 = points - n1
-    refine = max(1, min(refine, n1, n2))
-    coarse_seconds = coarse_seconds or seconds / 2.0
-    if "numerics.dt" not in fixed:
-        # one dt for both stages (it is baked into the kernels): t_c / 50 at the box's largest e
-        from ..scenarios import resolve
+    return box, choices, fixed
 
-        e_max = max(box.get("contact.restitution", (0.0, 0.0))[1], 0.0) or None
-        base = resolve(scenario, replicas=1, overrides=fixed).params()
-        if e_max is not None:
-            base = base.with_overrides({"contact.restitution": max(e_max, base.contact.restitution)})
-        fixed["numerics.dt"] = float(base.dt)
-    out = Path(out)
-    t0 = _time.perf_counter()
-    common = dict(scenario=scenario, seed=seed, sample_every=sample_every, overrides=fixed,
-                  max_replicas=max_replicas, n_smooth=n_smooth, n_rough=n_rough, equilibration=equilibration)
-    cost1 = n1 * coarse_seeds * coarse_seconds
-    cost2 = n2 * seeds * seconds
-    log(f"calibrate: stage 1 {n1} points x {coarse_seeds} seeds x {coarse_seconds:g} s, stage 2 {n2} points x "
-        f"{seeds} seeds x {seconds:g} s ({cost1 + cost2:.0f} replica-seconds simulated)")
-    stage1 = _sample(box, choices, n1, seed)
-    spec1 = SweepSpec(points=tuple(stage1), seeds=coarse_seeds, seconds=coarse_seconds, **common)
-    run_sweep(spec1, out / f"{prefix}stage1", executor, log=log, command=command)
-    scored1 = _score(out / f"{prefix}stage1", spec1, target)
-    extend_table(out, f"{prefix}stage1", scored1)
-    if not scored1:
-        raise ConfigError("calibrate: stage 1 produced no finished point")
-    parents = [r["values"] for r in scored1[:refine]]
-    stage2: list[dict] = []
-    per_parent = [n2 // refine + (1 if i < n2 % refine else 0) for i in range(refine)]
+
+@dataclass(frozen=True)
+class _Stages:
+    """How many points, seeds and driven seconds [s] each of the two stages gets."""
+
+    n1: int
+    n2: int
+    refine: int  #: stage-1 points that stage 2 refines around
+    coarse_seconds: float
+    coarse_seeds: int
+    seconds: float
+    seeds: int
+
+    @classmethod
+    def of(cls, points: int, coarse_fraction: float, refine: int, seconds: float, seeds: int,
+           coarse_seconds: float | None, coarse_seeds: int) -> "_Stages":
+        n1 = max(1, min(points - 1, int(round(points * coarse_fraction))))
+        n2 = points - n1
+        return cls(n1, n2, max(1, min(refine, n1, n2)), coarse_seconds or seconds / 2.0, coarse_seeds, seconds, seeds)
+
+    @property
+    def replica_seconds(self) -> float:
+        """Replica-seconds simulated by both stages."""
+        return self.n1 * self.coarse_seeds * self.coarse_seconds + self.n2 * self.seeds * self.seconds
+
+
+def _one_dt(scenario: str, box: Mapping[str, tuple], fixed: Mapping[str, Any]) -> float:
+    """One dt [s] for both stages (it is baked into the kernels): t_c / 50 at the box's largest e."""
+    from ..scenarios import resolve
+
+    e_max = max(box.get("contact.restitution", (0.0, 0.0))[1], 0.0) or None
+    base = resolve(scenario, replicas=1, overrides=fixed).params()
+    if e_max is not None:
+        base = base.with_overrides({"contact.restitution": max(e_max, base.contact.restitution)})
+    return float(base.dt)
+
+
+def _run_stage(spec: SweepSpec, out: Path, stage: str, executor, log, command, target: str) -> tuple[list, list]:
+    """Run one stage's sweep into ``out/stage``, score its points and add them to the table;
+    returns (scored points, best first; the whole table)."""
+    run_sweep(spec, out / stage, executor, log=log, command=command)
+    scored = _score(out / stage, spec, target)
+    return scored, extend_table(out, stage, scored)
+
+
+def _refined_points(scored1: list[dict], box: Mapping[str, tuple], choices: Mapping[str, tuple],
+                    stages: _Stages, seed: int, shrink: float) -> list[dict]:
+    """Stage 2's points: the best ``stages.refine`` of stage 1, each with points sampled in a box
+    ``shrink`` as wide around it, ``stages.n2`` in all."""
+    parents = [r["values"] for r in scored1[:stages.refine]]
+    points: list[dict] = []
+    per_parent = [stages.n2 // stages.refine + (1 if i < stages.n2 % stages.refine else 0)
+                  for i in range(stages.refine)]
     for i, (parent, k) in enumerate(zip(parents, per_parent)):
-        stage2.append(dict(parent))
+        points.append(dict(parent))
         if k > 1:
-            stage2 += _sample(box, choices, k - 1, seed + 1 + i, centre=parent, shrink=shrink)
-    spec2 = SweepSpec(points=tuple(stage2), seeds=seeds, seconds=seconds, **common)
-    run_sweep(spec2, out / f"{prefix}stage2", executor, log=log, command=command)
-    scored2 = _score(out / f"{prefix}stage2", spec2, target)
-    table = extend_table(out, f"{prefix}stage2", scored2)
-    best = scored2[0] if scored2 else scored1[0]
-    wall = _time.perf_counter() - t0
-    core_seconds = _core_seconds(out / f"{prefix}stage1") + _core_seconds(out / f"{prefix}stage2")
-    best_plan = plan_sweep(spec2 if scored2 else spec1)
+            points += _sample(box, choices, k - 1, seed + 1 + i, centre=parent, shrink=shrink)
+    return points
+
+
+def _verdict(best: Mapping) -> str:
+    near = best["light_rms"] <= 1.5 * LIGHT_TOLERANCE and best["dark_end"] >= DARK_TARGET - 0.1
+    return ("matches the paper within the tolerance" if best["matches"] else
+            "the best point is near but does not match the paper's outcome" if near else
+            "no point in the box comes close to the paper's outcome")
+
+
+def _result(scenario: str, best: dict, best_plan, stages: _Stages, *, box: Mapping, choices: Mapping,
+            fixed: dict, points: int, shrink: float, seed: int, sample_every: float, core_seconds: float,
+            wall: float, out: Path, scored1: list, scored2: list, table: list, target: str) -> dict:
+    """The result record (calibration.json): the best point, its overrides and verdict, how it was found."""
     overrides = {k: v for k, v in fixed.items() if k != "numerics.dt"}  # dt: recorded, not shipped
     overrides.update(best_plan.overrides[best_plan.ids.index(best["id"])])
-    near = best["light_rms"] <= 1.5 * LIGHT_TOLERANCE and best["dark_end"] >= DARK_TARGET - 0.1
-    verdict = ("matches the paper within the tolerance" if best["matches"] else
-               "the best point is near but does not match the paper's outcome" if near else
-               "no point in the box comes close to the paper's outcome")
-    result = {
+    st = stages
+    return {
         "name": "calibrated" if best["matches"] else "best of the calibration search (does not match the paper)",
-        "verdict": verdict,
+        "verdict": _verdict(best),
         "matches": best["matches"],
         "overrides": overrides,
         "values": best["values"],
@@ -344,18 +411,18 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
         "light_rms": best["light_rms"], "dark_end": best["dark_end"], "dark_end_std": best["dark_end_std"],
         "light_end": best["light_end"], "light_end_std": best["light_end_std"],
         "paper_light_end": best["paper_light_end"], "S_mean": best["S_mean"], "S_std": best["S_std"],
-        "how": (f"taichi-seg calibrate {scenario}: stage 1 scrambled Sobol sample of {n1} points "
-                f"({coarse_seeds} seed(s), {coarse_seconds:g} s), stage 2 {n2} points ({seeds} seeds, {seconds:g} s) "
-                f"= the best {refine} of stage 1 plus points in a box {shrink:g} as wide around each; misfit = "
-                f"rms(f_l(t) - paper fit) + max(0, {DARK_TARGET} - f_d(T)); seeds from {seed}; "
+        "how": (f"taichi-seg calibrate {scenario}: stage 1 scrambled Sobol sample of {st.n1} points "
+                f"({st.coarse_seeds} seed(s), {st.coarse_seconds:g} s), stage 2 {st.n2} points ({st.seeds} seeds, "
+                f"{st.seconds:g} s) = the best {st.refine} of stage 1 plus points in a box {shrink:g} as wide around "
+                f"each; misfit = rms(f_l(t) - paper fit) + max(0, {DARK_TARGET} - f_d(T)); seeds from {seed}; "
                 f"{core_seconds:.0f} core-seconds of batches"),
         "numerics_dt": fixed.get("numerics.dt"),
         "numerics": best_plan.params[0].numerics_record(),
         "search": {"box": {k: list(v) for k, v in box.items()}, "choices": {k: list(v) for k, v in choices.items()},
-                   "fixed": fixed, "points": points, "stage1_points": n1, "stage2_points": n2,
-                   "seconds": seconds, "coarse_seconds": coarse_seconds, "seeds": seeds,
-                   "coarse_seeds": coarse_seeds, "refine": refine, "shrink": shrink, "seed": seed,
-                   "sample_every": sample_every, "replica_seconds": cost1 + cost2, "core_seconds": core_seconds,
+                   "fixed": fixed, "points": points, "stage1_points": st.n1, "stage2_points": st.n2,
+                   "seconds": st.seconds, "coarse_seconds": st.coarse_seconds, "seeds": st.seeds,
+                   "coarse_seeds": st.coarse_seeds, "refine": st.refine, "shrink": shrink, "seed": seed,
+                   "sample_every": sample_every, "replica_seconds": st.replica_seconds, "core_seconds": core_seconds,
                    "wall_seconds_this_call": wall,
                    "folder": str(out)},
         "stage1_top": scored1[:5], "stage2": scored2,
@@ -365,14 +432,6 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
         "paper": {"b": PAPER["c2"]["b"], "c": PAPER["c2"]["c"], "dark_target": DARK_TARGET,
                   "light_tolerance": LIGHT_TOLERANCE},
     }
-    write_json(out / "calibration.json", result)
-    if result_path is not None:
-        write_json(Path(result_path), result)
-    log(f"calibrate: best misfit {best['misfit']:.3f} (light rms {best['light_rms']:.3f}, dark left "
-        f"{best['dark_end']:.2f}, kappa {best.get('kappa', math.nan):.2f}, {best.get('regime') or 'no'} regime) "
-        f"-> {verdict}; {wall:.0f} s wall; table.csv holds {len(table)} points")
-    return result
-
 
 __all__ = ["DEFAULT_BOX", "DEFAULT_CHOICES", "KAPPA_TARGET", "TARGETS", "anatomy_misfit", "calibrate", "check_search",
            "extend_table", "misfit"]
