@@ -7,7 +7,9 @@ section 9, :func:`taichi_seg.scenarios.protocol.prepare` with per-replica parame
 velocities with one seed per replica, so a seed gives the same start whatever point it is paired
 with: common random numbers; frictionless, undriven equilibration, each replica with its own
 frictionless parameters; random species, zero spins), then drives the batch with each replica's
-parameters, sampling the counts left of the crest every ``sample_every`` seconds.
+parameters through the run driver (:class:`taichi_seg.run.driver.Driver`) with a
+:class:`~taichi_seg.run.writers.CountsWriter`, sampling the counts left of the crest every
+``sample_every`` seconds (:meth:`taichi_seg.run.schedule.Schedule.periodic`).
 
 A replica with given parameters therefore evolves exactly as a batch holding only that replica,
 and as ``taichi-seg run`` with its seed and overrides (tests check both), provided the time step
@@ -73,6 +75,9 @@ def run_batch(t: dict) -> dict:
     import socket
 
     from ..errors import SimulationError
+    from ..run.driver import Driver
+    from ..run.schedule import Schedule
+    from ..run.writers import CountsWriter
     from ..scenarios.protocol import prepare
 
     start_wall = _time.perf_counter()
@@ -80,32 +85,19 @@ def run_batch(t: dict) -> dict:
     base = plan.params()
     rps = [base.with_overrides(r["overrides"]) for r in t["replicas"]]
     base = rps[0]
-    R = len(rps)
     sim = prepare(plan, base, arch=t["arch"], threads=t["threads"], mode=t["mode"], replica_params=rps).simulation
-    start_snap = sim.snapshot()
-    species = start_snap.species
-    crest = base.crest_x
-    times, counts = [0.0], [start_snap.count_left_of(crest)]
+    counts = CountsWriter(base.crest_x)  # at t = 0 and every sample_every (Simulation.run's steps)
     error = None
-
-    steady = {}  # wall clock and step count at the first sample: kernel compilation is behind it
-
-    def sample(s):
-        times.append(s.time)
-        counts.append(s.snapshot().count_left_of(crest))
-        if not steady:
-            steady.update(wall=_time.perf_counter(), step=s.step_count)
-
     run_start = _time.perf_counter()
     try:
-        sim.run(plan.seconds, callback=sample, every=plan.sample_every)
+        Driver(sim, Schedule.periodic(plan.seconds, plan.sample_every, sim.dt), [counts]).run()
     except SimulationError as exc:
         error = str(exc)
-    c = np.asarray(counts, dtype=float)  # (T, R, 2)
+    c = np.asarray(counts.counts, dtype=float)  # (T, R, 2)
     anatomy = sim.anatomy()  # escape anatomy, MODEL.md section 13
-    n0 = [[int((species[r] == s).sum()) for s in (0, 1)] for r in range(R)]
+    n0, steady = counts.n0, counts.steady
     out = {
-        "time": [float(x) for x in times],
+        "time": [float(x) for x in counts.times],
         "replicas": [{"point": rep["point"], "seed": int(rep["seed"]), "n0": n0[r],
                       "n_left": [c[:, r, 0].tolist(), c[:, r, 1].tolist()],
                       "anatomy": {"reach_hist": anatomy["reach_hist"][r].tolist(),

@@ -21,6 +21,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..params import GRAVITY, ROUGH, SMOOTH
+from ..run.writers import Writer
 
 
 def lone_sphere_thresholds(scenario: str = "c2", gammas: Sequence[float] = tuple(np.linspace(0.09, 0.14, 11)),
@@ -36,6 +37,8 @@ def lone_sphere_thresholds(scenario: str = "c2", gammas: Sequence[float] = tuple
         overrides: dotted parameter overrides (e.g. a calibrated set); drive.amplitude is swept.
         check_every: how often the crest is checked [s] (crossing times are this coarse).
     """
+    from ..run.driver import Driver
+    from ..run.schedule import Schedule
     from ..scenarios import resolve
     from ..simulation import Simulation
 
@@ -57,15 +60,9 @@ def lone_sphere_thresholds(scenario: str = "c2", gammas: Sequence[float] = tuple
     sim = Simulation(base, species, arch=arch, replica_params=rps, seed=seed)
     sim.set_state(position=position, velocity=np.zeros((R, 1, 2)), angular_velocity=np.zeros((R, 1, 3)),
                   rolling=np.ones((R, 1), dtype=bool))
-    crossed = np.full(R, np.nan)
-    crest = base.crest_x
-
-    def check(s):
-        x = s.x.to_numpy()[:, 0, 0]
-        new = np.isnan(crossed) & (x > crest)
-        crossed[new] = s.time
-
-    sim.run(seconds, callback=check, every=check_every)
+    crossing = _Crossing(R, base.crest_x)
+    Driver(sim, Schedule.periodic(seconds, check_every, sim.dt, start=False), [crossing]).run()
+    crossed = crossing.time
     wall = _time.perf_counter() - t0
     out: dict[str, Any] = {"scenario": scenario, "gammas": gammas, "seconds": seconds, "starts": starts,
                            "start_places_m": [list(p) for p in places], "overrides": dict(overrides or {}),
@@ -88,6 +85,22 @@ def lone_sphere_thresholds(scenario: str = "c2", gammas: Sequence[float] = tuple
         out["threshold"][name] = per_start
     log(f"threshold: {R} lone spheres, {seconds:g} s, {wall:.1f} s wall")
     return out
+
+
+class _Crossing(Writer):
+    """A writer of the run driver: the first time [s] sphere 0 of each of ``n`` replicas is past
+    ``crest_x`` [m] (NaN: not yet), at each sample."""
+
+    trigger = "samples"
+
+    def __init__(self, n: int, crest_x: float):
+        self.time = np.full(n, np.nan)
+        self.crest_x = crest_x
+
+    def write(self, event) -> None:
+        x = event.sim.x.to_numpy()[:, 0, 0]  # the engine's precision (a snapshot is float64)
+        new = np.isnan(self.time) & (x > self.crest_x)
+        self.time[new] = event.time
 
 
 def threshold_text(result: Mapping) -> str:
