@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -316,6 +316,17 @@ def job_state(folder: Path) -> tuple[str, str | None, float]:
     return "failed", f"failed in an earlier attempt: {reason or status}; delete {folder} to run it again", frac
 
 
+class Job(NamedTuple):
+    """One run of a reproduction: ``jid`` "<label>/<key>", the column ``label`` ("paper" or
+    "calibrated"), its RunSpec, the runner keywords and its run folder."""
+
+    jid: str
+    label: str
+    spec: RunSpec
+    kwargs: dict
+    folder: Path
+
+
 def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable | None = None,
               calibration: Mapping | None = None, progress: bool = False, log=print,
               formats=("png", "pdf"), workers: int = 1, profile: str | None = None,
@@ -354,6 +365,39 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
     Returns:
         Path of report.md.
     """
+    rows = _check_request(size, only)
+    default_runner = runner is None
+    if default_runner:
+        load_runner()  # fail early, with a clear message, if the runner is missing
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    notes = _settings_notes(size, arch, profile, rows)
+    jobs, swaps = _plan_jobs(size, calibration, profile, out_dir)
+    _check_settings(out_dir, {"size": size, "arch": arch, "profile": profile,
+                              "runs": {job.jid: job.kwargs for job in jobs},
+                              **({"scenarios": swaps} if swaps else {})})
+    # the jobs this call leaves out (--only); an earlier call's finished runs are still reused
+    left_out = {job.jid for job in jobs if rows is not None and job.spec.key not in rows}
+    states = {job.jid: job_state(job.folder) for job in jobs}
+    n_workers = workers if (workers > 1 and default_runner) else 1
+    estimates = _announce(jobs, states, left_out, speed, default_runner, arch, n_workers, log, notes)
+    study = _Study(out_dir, ["paper"] + (["calibrated"] if calibration else []), formats,
+                   _Tracker(estimates, n_workers, log))
+    todo = study.sort(jobs, states, left_out)
+    interrupted: KeyboardInterrupt | None = None
+    with signals.catching():  # SIGTERM and SIGHUP too: a stopped reproduction still writes its report
+        try:
+            if n_workers > 1:
+                _run_pool(todo, states, arch, n_workers, estimates, log, study.finish)
+            else:
+                _run_serial(todo, states, runner or load_runner(), resumer, arch, progress, log, study.finish)
+        except KeyboardInterrupt as exc:
+            interrupted = exc
+    return study.report(jobs, calibration, notes, interrupted, log)
+
+
+def _check_request(size: str, only: Sequence[str] | None) -> list[str] | None:
+    """The rows ``only`` asks for (None: all) after checking them and ``size`` against :data:`PLANS`."""
     if size not in PLANS:
         raise TaichiSegError(f"unknown size {size!r} (choose from {', '.join(PLANS)})")
     keys = [spec.key for spec in PLANS[size]]
@@ -363,11 +407,11 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
         if unknown or not rows:
             raise TaichiSegError(f"--only: unknown row {', '.join(unknown) or '(none given)'} "
                                  f"(choose from {', '.join(keys)})")
-    default_runner = runner is None
-    if default_runner:
-        load_runner()  # fail early, with a clear message, if the runner is missing
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    return rows
+
+
+def _settings_notes(size: str, arch: str, profile: str | None, rows: list[str] | None) -> list[str]:
+    """The report's notes on how the study was run (size, arch, profile, rows, each run)."""
     notes = [f"Size: `{size}`" + {"full": " (the paper's protocol: the scenario files' defaults).",
                                   "quick": " (shortened; numbers are indicative only, the paper's protocol is "
                                            "`--full`).",
@@ -378,7 +422,11 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
     if rows is not None:
         notes.append(f"This call ran only the rows {', '.join(rows)} (`--only`); rows finished by earlier "
                      f"calls into the same folder are reused.")
-    notes += [f"Run {_describe(s)}" for s in PLANS[size]]
+    return notes + [f"Run {_describe(s)}" for s in PLANS[size]]
+
+
+def _plan_jobs(size: str, calibration: Mapping | None, profile: str | None, out_dir: Path) -> tuple[list, dict]:
+    """The runs of both columns (:class:`Job`) and the calibration's scenario swaps."""
     sets = [("paper", {})] + ([("calibrated", dict(calibration.get("overrides", {})))] if calibration else [])
     swaps = dict((calibration or {}).get("scenarios", {}))
     only = (calibration or {}).get("only")
@@ -395,115 +443,121 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
                 extra = {"numerics.profile": profile, **extra}
             if extra:
                 kwargs["overrides"] = {**kwargs.get("overrides", {}), **extra}
-            jobs.append((f"{label}/{spec.key}", label, spec, kwargs, out_dir / label / spec.key))
-    _check_settings(out_dir, {"size": size, "arch": arch, "profile": profile,
-                              "runs": {jid: kwargs for jid, _, _, kwargs, _ in jobs},
-                              **({"scenarios": swaps} if swaps else {})})
-    # the jobs this call leaves out (--only); an earlier call's finished runs are still reused
-    left_out = {jid for jid, _, spec, _, _ in jobs if rows is not None and spec.key not in rows}
-    made: dict[str, dict[str, Path]] = {label: {} for label, _ in sets}
-    failures: dict[str, str] = {}
-    states = {jid: job_state(folder) for jid, _, _, _, folder in jobs}
+            jobs.append(Job(f"{label}/{spec.key}", label, spec, kwargs, out_dir / label / spec.key))
+    return jobs, swaps
 
-    # the estimate, before anything runs
-    estimates: dict[str, float | None] = {jid: None for jid, *_ in jobs}
+
+def _announce(jobs, states, left_out, speed, default_runner, arch, n_workers, log, notes) -> dict:
+    """Estimate each job's wall time (``speed``, or measured with the default runner), say what
+    will run and how long it will take; returns the estimates (None: no estimate)."""
+    estimates: dict[str, float | None] = {job.jid: None for job in jobs}
     try:
         if speed is None and default_runner:
             log("reproduce: measuring this machine's speed (a few seconds, plus compiling)...")
-            speed = measure_speed([(spec, kw) for jid, _, spec, kw, _ in jobs
-                                   if states[jid][0] != "reuse" and jid not in left_out]
-                                  or [(jobs[0][2], jobs[0][3])], arch=arch)
+            speed = measure_speed([(job.spec, job.kwargs) for job in jobs
+                                   if states[job.jid][0] != "reuse" and job.jid not in left_out]
+                                  or [(jobs[0].spec, jobs[0].kwargs)], arch=arch)
         if speed is not None:
-            for jid, _, spec, kwargs, _ in jobs:
-                state, _, frac = states[jid]
-                estimates[jid] = 0.0 if state in ("reuse", "failed") or jid in left_out else \
-                    speed.setup + (1.0 - frac) * (speed.seconds(planned_work(spec, kwargs)) - speed.setup)
+            for job in jobs:
+                state, _, frac = states[job.jid]
+                estimates[job.jid] = 0.0 if state in ("reuse", "failed") or job.jid in left_out else \
+                    speed.setup + (1.0 - frac) * (speed.seconds(planned_work(job.spec, job.kwargs)) - speed.setup)
     except Exception as exc:  # noqa: BLE001 - a failed estimate must not stop the study
         log(f"reproduce: no time estimate ({type(exc).__name__}: {exc})")
         speed = None
     counts = {s: sum(1 for st, _, _ in states.values() if st == s) for s in ("new", "reuse", "resume", "failed")}
-    summary = (f"reproduce: {len(jobs)} runs: {counts['new']} to run, {counts['resume']} to resume, "
-               f"{counts['reuse']} finished earlier (reused), {counts['failed']} failed earlier (left as they are)")
-    log(summary)
-    n_workers = workers if (workers > 1 and default_runner) else 1
+    log(f"reproduce: {len(jobs)} runs: {counts['new']} to run, {counts['resume']} to resume, "
+        f"{counts['reuse']} finished earlier (reused), {counts['failed']} failed earlier (left as they are)")
     if speed is not None:
         total = schedule_seconds([e for e in estimates.values() if e], n_workers)
-        work = sum(planned_work(spec, kw).sphere_steps for jid, _, spec, kw, _ in jobs
-                   if states[jid][0] in ("new", "resume") and jid not in left_out)
+        work = sum(planned_work(job.spec, job.kwargs).sphere_steps for job in jobs
+                   if states[job.jid][0] in ("new", "resume") and job.jid not in left_out)
         log(f"reproduce: estimated wall time {_minutes(total)} (~{_clock_at(total)}) for {work:.3g} sphere-steps "
             f"on {n_workers} worker{'s' if n_workers > 1 else ''}, from this machine's speed now "
             f"({speed.describe()}; measured in {speed.calibration_seconds:.0f} s)")
         notes.append(f"Estimated wall time before starting: {_minutes(total)} ({speed.describe()}).")
-    tracker = _Tracker(estimates, n_workers, log)
+    return estimates
 
-    def finish(jid, label, spec, folder, path, error, wall, how):
+
+class _Study:
+    """What the runs of a reproduction gave: the folders made per column, the failures, the
+    rows left out; analyses each finished run and writes the (possibly partial) report."""
+
+    def __init__(self, out_dir: Path, labels, formats, tracker: _Tracker):
+        self.out_dir, self.formats, self.tracker = out_dir, formats, tracker
+        self.made: dict[str, dict[str, Path]] = {label: {} for label in labels}
+        self.failures: dict[str, str] = {}
+        self.skipped: dict[str, str] = {}
+
+    def sort(self, jobs, states, left_out) -> list:
+        """Reuse the finished runs, report the earlier failures, set aside the rows left out;
+        returns the jobs to run (new or to resume)."""
+        todo = []
+        for job in jobs:
+            jid, label, spec, kwargs, folder = job
+            state, reason, _ = states[jid]
+            if state == "reuse":
+                self.finish(jid, label, spec, folder, folder, None, 0.0, "reused")
+            elif jid in left_out:
+                self.skipped[jid] = "not run in this call (--only): run it with the same --out to add it"
+            elif state == "failed":
+                self.finish(jid, label, spec, folder, None, reason, 0.0, "failed")
+            else:
+                todo.append(job)
+        return todo
+
+    def finish(self, jid, label, spec, folder, path, error, wall, how) -> None:
+        """A job ended (``how``: "done", "resumed", "reused", "failed"): analyse its run folder."""
         if error == "interrupted":   # a worker stopped by the interrupt: missing, not failed
-            tracker.done(jid, wall, "interrupted")
+            self.tracker.done(jid, wall, "interrupted")
             return
         if error is not None:
-            failures[jid] = error
+            self.failures[jid] = error
             path = folder if (folder / MANIFEST).exists() else None
             how = "failed"
         if path is not None:
             try:
                 if not (how == "reused" and analysis_is_current(path)):   # an older layout: analyse again
-                    analyze_run(path, formats=formats)
-                made[label][spec.key] = Path(path)
+                    analyze_run(path, formats=self.formats)
+                self.made[label][spec.key] = Path(path)
             except TaichiSegError as exc:
-                failures[jid] = f"analysis failed: {exc}"
-        tracker.done(jid, wall, how)
+                self.failures[jid] = f"analysis failed: {exc}"
+        self.tracker.done(jid, wall, how)
 
-    todo = []
-    skipped: dict[str, str] = {}
-    for job in jobs:
-        jid, label, spec, kwargs, folder = job
-        state, reason, _ = states[jid]
-        if state == "reuse":
-            finish(jid, label, spec, folder, folder, None, 0.0, "reused")
-        elif jid in left_out:
-            skipped[jid] = "not run in this call (--only): run it with the same --out to add it"
-        elif state == "failed":
-            finish(jid, label, spec, folder, None, reason, 0.0, "failed")
-        else:
-            todo.append(job)
+    def report(self, jobs, calibration, notes, interrupted: KeyboardInterrupt | None, log) -> Path:
+        """Write report.md (partial when ``interrupted``: it names the missing runs, then the
+        interrupt is raised again) and return its path."""
+        missing = dict(self.skipped) or None
+        if interrupted is not None:
+            missing = {**self.skipped, **{
+                job.jid: "interrupted: " + ("started, resumes from its checkpoint on a rerun"
+                                            if (job.folder / MANIFEST).exists() else "not started")
+                for job in jobs if job.spec.key not in self.made[job.label] and job.jid not in self.failures
+                and job.jid not in self.skipped}}
+        report = write_report(self.out_dir, self.made["paper"], self.made.get("calibrated"), calibration,
+                              notes=notes, failures=self.failures, missing=missing)
+        if interrupted is not None:
+            log(f"reproduce: interrupted; partial report {report} ({len(missing)} of {len(jobs)} runs missing). "
+                f"Run the same command again (same --out) to reuse the finished runs and resume the others.")
+            raise interrupted
+        return report
 
-    interrupted: KeyboardInterrupt | None = None
-    with signals.catching():  # SIGTERM and SIGHUP too: a stopped reproduction still writes its report
+
+def _run_serial(todo, states, runner, resumer, arch, progress, log, finish) -> None:
+    """Run ``todo`` one after another in this process (a run's own signals reach it as usual)."""
+    for jid, label, spec, kwargs, folder in todo:
+        resume = states[jid][0] == "resume"
+        log(f"reproduce: {'resuming' if resume else 'running'} {label} / {_describe(spec)}")
+        t0 = time.perf_counter()
         try:
-            if n_workers > 1:
-                _run_pool(todo, states, arch, n_workers, estimates, log, finish)
+            if resume:
+                path = (resumer or _load_resumer())(folder, progress=progress)
             else:
-                runner = runner or load_runner()
-                for jid, label, spec, kwargs, folder in todo:
-                    resume = states[jid][0] == "resume"
-                    log(f"reproduce: {'resuming' if resume else 'running'} {label} / {_describe(spec)}")
-                    t0 = time.perf_counter()
-                    try:
-                        if resume:
-                            path = (resumer or _load_resumer())(folder, progress=progress)
-                        else:
-                            path = runner(spec.scenario, variant=spec.variant, out=folder, arch=arch,
-                                          progress=progress, **kwargs)
-                        error = None
-                    except TaichiSegError as exc:
-                        path, error = None, str(exc)
-                    finish(jid, label, spec, folder, path, error, time.perf_counter() - t0,
-                           "resumed" if resume else "done")
-        except KeyboardInterrupt as exc:
-            interrupted = exc
-    missing = dict(skipped) or None
-    if interrupted is not None:
-        missing = {**skipped, **{jid: "interrupted: " + ("started, resumes from its checkpoint on a rerun"
-                                                         if (folder / MANIFEST).exists() else "not started")
-                                 for jid, label, spec, _, folder in jobs
-                                 if spec.key not in made[label] and jid not in failures and jid not in skipped}}
-    report = write_report(out_dir, made["paper"], made.get("calibrated"), calibration, notes=notes,
-                          failures=failures, missing=missing)
-    if interrupted is not None:
-        log(f"reproduce: interrupted; partial report {report} ({len(missing)} of {len(jobs)} runs missing). "
-            f"Run the same command again (same --out) to reuse the finished runs and resume the others.")
-        raise interrupted
-    return report
+                path = runner(spec.scenario, variant=spec.variant, out=folder, arch=arch, progress=progress, **kwargs)
+            error = None
+        except TaichiSegError as exc:
+            path, error = None, str(exc)
+        finish(jid, label, spec, folder, path, error, time.perf_counter() - t0, "resumed" if resume else "done")
 
 
 def _run_pool(todo, states, arch, workers, estimates, log, finish) -> None:
