@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import sys
 import time as _time
@@ -30,10 +29,10 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ConfigError, TaichiSegError
-from ..runfolder import jsonable, write_json
+from ..runfolder import jsonable
 from . import batch as _batch
 from .grid import GAMMA_KEY, batches, check_keys, check_value, expand, point_id, resolve_point
-from .folder import SweepFolder, point_curves, read_manifest
+from .folder import SweepFolder, point_curves
 from .summary import summarize_point
 
 
@@ -165,10 +164,9 @@ def _open_folder(out: Path, plan: Plan, executor_info: dict, command) -> SweepFo
     from ..runfolder import git_revision, utc_now, versions
 
     folder = SweepFolder(out)
-    manifest_path = folder.path / "sweep.json"
     settings = jsonable(plan.spec.run_settings())  # as sweep.json holds them
-    if manifest_path.exists():
-        old = read_manifest(manifest_path)
+    if folder.manifest_path.exists():
+        old = folder.read_manifest()
         if old["run_settings"] != settings:
             diff = [k for k in settings if old["run_settings"].get(k) != settings[k]]
             raise TaichiSegError(f"{folder.path} holds a sweep with other settings ({', '.join(diff)}); "
@@ -186,7 +184,7 @@ def _open_folder(out: Path, plan: Plan, executor_info: dict, command) -> SweepFo
         "executor": executor_info, "versions": versions(), "git_revision": git_revision(),
         "command": list(command) if command else None, "status": "running", "updated": utc_now(),
     })
-    write_json(manifest_path, manifest)
+    folder.write_manifest(manifest)
     return folder
 
 
@@ -243,10 +241,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
         reason = ("interrupted" if isinstance(exc, KeyboardInterrupt) else
                   str(exc) if isinstance(exc, TaichiSegError) else f"internal error: {type(exc).__name__}: {exc}")
         try:
-            manifest = json.loads((folder.path / "sweep.json").read_text())
-            manifest.update(status="failed", updated=utc_now(),
-                            reason=f"{reason}; the finished points are kept: run the same sweep again to go on")
-            write_json(folder.path / "sweep.json", manifest)
+            folder.update_manifest(status="failed", updated=utc_now(),
+                                   reason=f"{reason}; the finished points are kept: run the same sweep again to go on")
         except Exception:  # noqa: BLE001 - the error being raised matters more
             pass
         raise
@@ -259,11 +255,9 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
         heatmap(folder, plan, rows)
         escape_panels(folder, plan, rows)
         write_report(folder, plan, rows)
-    manifest = json.loads((folder.path / "sweep.json").read_text())
     complete = len(folder.done() & set(plan.ids)) == len(plan.ids)
-    manifest.update(status="completed" if complete else "failed", updated=utc_now(),
-                    reason=None if complete else "; ".join(failures) or "points missing")
-    write_json(folder.path / "sweep.json", manifest)
+    folder.update_manifest(status="completed" if complete else "failed", updated=utc_now(),
+                           reason=None if complete else "; ".join(failures) or "points missing")
     return folder.path
 
 

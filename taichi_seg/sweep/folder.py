@@ -31,12 +31,31 @@ def read_manifest(path: Path) -> dict:
     return data
 
 
+#: The sweep's manifest: its spec, provenance, status and the points of its grid.
+MANIFEST = "sweep.json"
+
+
 class SweepFolder:
     """The files of one sweep (module docstring)."""
 
     def __init__(self, path: Path):
         self.path = Path(path)
         self.points = self.path / "points"
+        self.manifest_path = self.path / MANIFEST
+
+    def read_manifest(self) -> dict:
+        """``sweep.json`` (:func:`read_manifest`)."""
+        return read_manifest(self.manifest_path)
+
+    def write_manifest(self, manifest: Mapping) -> None:
+        """Replace ``sweep.json`` atomically (strict JSON, :func:`taichi_seg.runfolder.write_json`)."""
+        write_json(self.manifest_path, manifest)
+
+    def update_manifest(self, **changes) -> None:
+        """Read ``sweep.json``, apply ``changes`` and write it back atomically."""
+        manifest = self.read_manifest()
+        manifest.update(changes)
+        self.write_manifest(manifest)
 
     def done(self, note: Callable[[str], None] | None = None) -> set[str]:
         """Ids of the finished points whose files both read; a damaged one (truncated, not JSON,
@@ -83,4 +102,4 @@ def point_curves(folder: SweepFolder, pid: str) -> dict:
     return {"time": a["time"], "fraction": frac, "n_left": a["n_left"], "n0": a["n0"]}
 
 
-__all__ = ["SweepFolder", "point_curves", "read_manifest"]
+__all__ = ["MANIFEST", "SweepFolder", "point_curves", "read_manifest"]

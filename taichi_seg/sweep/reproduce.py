@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import signals
 from ..errors import TaichiSegError
-from ..runfolder import MANIFEST
+from ..runfolder import MANIFEST, write_json
 from ..analysis.report import write_report
 from ..analysis.run import analysis_is_current, analyze_run
 from .executors import LocalExecutor
@@ -287,7 +287,7 @@ def _check_settings(out_dir: Path, settings: dict) -> None:
                                  f"({', '.join(diff) or 'unreadable ' + SETTINGS_FILE}); rerun with the same "
                                  f"options, or choose another --out")
         return
-    path.write_text(json.dumps(settings, indent=1) + "\n")
+    write_json(path, settings)  # atomic, as every JSON beside the run folders
 
 
 def job_state(folder: Path) -> tuple[str, str | None, float]:
