@@ -40,7 +40,7 @@ def run_demo(out: Path | None = None, quick: bool = False, arch: str = "cpu", pr
              movie_format: str = "mp4") -> Path:
     """Run, analyse and film the demo; returns the demo folder."""
     from .analysis.run import analyze_run
-    from .recording import run_scenario
+    from .run.session import run_scenario
     from .render.movie import render_run
 
     plans = PLANS["quick" if quick else "full"]
@@ -67,7 +67,7 @@ def _say(text: str) -> None:
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    from .recording import progress_wanted
+    from .run.writers import progress_wanted
 
     path = run_demo(out=args.out, quick=args.quick, arch=args.arch, progress=progress_wanted(args.quiet),
                     movie_format=args.format)

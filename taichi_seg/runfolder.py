@@ -9,7 +9,7 @@ a half-written one), stamps provenance (:func:`utc_now`, :func:`utc_stamp`, :fun
 :func:`git_revision`), and reads them back: :class:`RunFolder` (``params()``, ``snapshot_arrays()``,
 ``read_snapshots()``, ``read_timeseries()`` rows, ``timeseries_table()`` pivoted, ``anatomy()``,
 checkpoints) and :func:`load_run`. Everything that writes or reads a run folder (the run driver
-:mod:`taichi_seg.recording`, the viewer, the renderer, the analysis, export, the sweep and the
+:mod:`taichi_seg.run`, the viewer, the renderer, the analysis, export, the sweep and the
 synthetic folders of the tests) goes through here.
 
 Each record of a run carries the run's identity (:func:`new_identity`: a run id and a digest of

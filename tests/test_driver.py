@@ -5,7 +5,7 @@ writers of the state come before the signal check and the writers of every event
 swallowed signal is acted on at the next stop, and :meth:`Schedule.periodic` stops where
 :meth:`taichi_seg.Simulation.run` calls back. The last test runs the engine: one tiny C2 config as
 a sweep point (``sweep.batch``), as a row of ``reproduce`` and as a plain ``run`` gives the same
-records (docs/CONTRACT.md, "Programmatic entry points": the one start protocol of MODEL.md §9,
+records (docs/CONTRACT.md, "The run driver"; the one start protocol of MODEL.md §9,
 then the one driver), bit for bit.
 """
 
@@ -144,7 +144,7 @@ def test_a_writer_with_an_unknown_trigger_is_refused():
 
 
 def test_a_sweep_point_a_reproduce_row_and_a_run_give_the_same_records(tmp_path, monkeypatch):
-    """MODEL.md §9 (one start protocol) and docs/CONTRACT.md "Programmatic entry points": a tiny C2
+    """MODEL.md §9 (one start protocol) and docs/CONTRACT.md "The run driver": a tiny C2
     config (3 + 3 spheres, 0.2 s, seed 0) run as a sweep batch's point, as the c2 row of
     ``reproduce`` and with ``run_scenario`` samples the same steps and gives the same counts,
     the same timeseries rows (every column but the run's identity) and the same end state.

@@ -208,7 +208,7 @@ class MovieObserver:
     def path(self) -> Path:
         return self.writer.path
 
-    trigger = "frames"  #: the run loop shows it every movie frame (taichi_seg.recording.TRIGGERS)
+    trigger = "frames"  #: the run loop shows it every movie frame (taichi_seg.run.schedule.TRIGGERS)
 
     def __call__(self, data) -> None:
         snapshot = data.snapshot() if callable(getattr(data, "snapshot", None)) else data
