@@ -93,6 +93,9 @@ elif sys.argv[1] == "reproduce":
     from taichi_seg.sweep import reproduce
     reproduce.load_runner = lambda: started
     reproduce.measure_speed = lambda *a, **k: reproduce.Speed({"c1": 1e6, "c2": 1e6}, setup=1.0)
+elif sys.argv[1] == "reproduce-engine":  # the real runs; only the speed measurement replaced
+    from taichi_seg.sweep import reproduce
+    reproduce.measure_speed = lambda *a, **k: reproduce.Speed({"c1": 1e6, "c2": 1e6}, setup=1.0)
 sys.exit(cli.main(sys.argv[2:]))
 """
 
@@ -197,3 +200,55 @@ def test_resume_exits_128_plus_the_signal(interrupted_run, tmp_path, sig, code):
     what = "SIGTERM" if code == 143 else "interrupt (Ctrl-C)"
     assert m["status"] == "failed" and m["reason"].startswith(f"interrupted by {what}"), m["reason"]
     assert m["resumes"] == 1 and f"taichi-seg resume {folder}" in m["reason"]
+
+
+# ---- issue 24: the one driver under the sweep and reproduce, and SIGHUP ------------------------------
+_HUP_IGNORED = signal.getsignal(signal.SIGHUP) is signal.SIG_IGN  # e.g. under nohup: inherited, not caught
+
+
+@pytest.mark.skipif(_HUP_IGNORED, reason="SIGHUP is ignored in this process (nohup), so in the command too")
+def test_sweep_exits_129_on_sighup(tmp_path):
+    out = tmp_path / "sweep"
+    rc, err = _signalled("sweep", ["sweep", "c2", "--grid", "drive.gamma=0.1,0.2", "--seeds", "1", "--seconds",
+                                   "1", "--workers", "1", "--n-smooth", "5", "--n-rough", "5", "--out", out],
+                         signal.SIGHUP, _said_started)
+    assert rc == 129 and err.strip().splitlines()[-1] == "taichi-seg: terminated (SIGHUP)", err[-800:]
+    assert json.loads((out / "sweep.json").read_text())["status"] == "failed"
+
+
+def _said(text: str, then: float = 0.0):
+    """Ready once stderr has a line with ``text``, ``then`` seconds later (the engine under way)."""
+    def ready(proc) -> bool:
+        if text in proc.stderr.readline():
+            time.sleep(then)
+            return True
+        return False
+    return ready
+
+
+@pytest.mark.slow  # one engine start (~20 s of CPU)
+def test_sweep_on_the_engine_exits_143(tmp_path):
+    """The batch runs in the run driver (run/driver.py), which acts on the signal at its next stop."""
+    out = tmp_path / "sweep"
+    rc, err = _signalled("engine", ["sweep", "c2", "--grid", "drive.gamma=0.12,0.14", "--seeds", "1", "--seconds",
+                                    "30", "--workers", "1", "--n-smooth", "3", "--n-rough", "3", "--out", out],
+                         signal.SIGTERM, _said("sweep: 2 points", then=8.0), timeout=120.0)
+    assert rc == 143 and err.strip().splitlines()[-1] == "taichi-seg: terminated (SIGTERM)", err[-800:]
+    manifest = json.loads((out / "sweep.json").read_text())
+    assert manifest["status"] == "failed" and manifest["reason"].startswith("interrupted")
+
+
+@pytest.mark.slow  # real runs of the tiny study, stopped during its first (~20 s of CPU)
+@pytest.mark.parametrize("sig, code", SIGNALS)
+def test_reproduce_on_the_engine_exits_128_plus_the_signal(tmp_path, sig, code):
+    """The runs of reproduce are run_scenario's (the one driver); the signal stops the run, marks it
+    failed and resumable, and reproduce still writes its partial report."""
+    out = tmp_path / "rep"
+    rc, err = _signalled("reproduce-engine", ["reproduce", "--tiny", "--no-calibrated", "--quiet", "--workers", "1",
+                                              "--out", out],
+                         sig, _said("reproduce: running paper", then=3.0), timeout=120.0)
+    assert rc == code, err[-800:]
+    assert "partial report" in err and "## Partial report" in (out / "report.md").read_text()
+    what = "SIGTERM" if code == 143 else "interrupt (Ctrl-C)"
+    stopped = [json.loads(m.read_text()) for m in out.glob("paper/*/manifest.json")]
+    assert any(m["status"] == "failed" and m["reason"].startswith(f"interrupted by {what}") for m in stopped)
