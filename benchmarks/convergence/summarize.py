@@ -146,7 +146,8 @@ def c1_point(folder: Path, windows=C1_RATE_WINDOWS) -> dict:
         per_seed = np.nanmax(v[:, win], axis=1) if k == "overlap" else np.nanmean(v[:, win], axis=1)
         out[k] = _mean_se(per_seed)
         out[f"{k}_series"] = np.nanmean(v, axis=0).tolist()
-    out["mixing_end"] = _mean_se(series["mixing"][:, -1])
+    i60 = int(np.argmin(np.abs(times - C1_WINDOW[1])))  # the window's end, wherever the run stops
+    out["mixing_end"] = _mean_se(series["mixing"][:, i60])
     # cycle-averaged books from timeseries.csv (a row a second, every drive phase over 30-60 s):
     # kinetic energy per sphere, drive power per sphere, and the share of it each channel takes
     t, ts = run.time, run.series
@@ -189,6 +190,7 @@ def c1_rates(times, snaps, mixing, diameter, box, windows=C1_RATE_WINDOWS) -> di
         out[f"mixing_slope_{key}"] = _mean_se((mixing[:, ib] - mixing[:, ia]) / dt)
         out[f"msd_{int(b)}"] = _mean_se(msd[:, ib])
         out[f"bonds_{int(b)}"] = _mean_se(st["bonds_kept"][:, ib])
+        out[f"mixing_{int(b)}"] = _mean_se(mixing[:, ib])
     return out
 
 
@@ -333,7 +335,7 @@ def _c1_rate_table(pts: dict, extend: dict) -> list[str]:
              "Relative MSD: both species, each replica's mean shift removed, from t = 0; bond decay time: "
              "bonds kept ~ exp(-t/tau) between the two snapshots; agreement (2 se) with the reference "
              "(1e4, t_c/50) over 30-60 s and with `fast` (1e4, t_c/20) over 60-120 s (the reference ran 60 s).", "",
-             "| k [m g/d] | dt | " + " | ".join(head) + " | agrees |", "|---" * (len(head) + 3) + "|"]
+             "| k [m g/d] | dt | " + " | ".join(head) + " | mixing index at 120 s | agrees |", "|---" * (len(head) + 4) + "|"]
     for kd, v in pts.items():
         if "error" in v:
             continue
@@ -347,6 +349,7 @@ def _c1_rate_table(pts: dict, extend: dict) -> list[str]:
                     ok = _agree(val, tuple(base.get(f"{k}_{w}", (math.nan, math.nan))))
                     if ok is False:
                         bad.append(f"{k}_{w}")
+        cells.append(_fmt(tuple(v.get("mixing_120", (math.nan, math.nan)))))
         verdict = "yes" if not bad else "no: " + ", ".join(bad)
         if kd == REFERENCE:
             verdict = "reference (30-60)"
