@@ -97,7 +97,7 @@ def walk() -> list[tuple[str, str, str]]:
         if event not in ("call", "return"):
             return
         room = frame.f_globals.get("__name__", "")
-        if event == "call" and frame.f_code.co_name == "cmd_run" and room == "taichi_seg.commands":
+        if event == "call" and frame.f_code.co_name == "cmd_run" and room == "taichi_seg.cli.runs":
             state["on"] = True
         if not state["on"] or not room.startswith("taichi_seg"):
             return

@@ -13,12 +13,16 @@ class ConfigError(TaichiSegError, ValueError):
     Attributes:
         argument: the name of the library argument at fault (``"overrides"``, ``"seconds"``),
             or None; when set, the message starts with it, so a front end can put its own
-            option's name in its place (``taichi_seg.commands.cli_flags``).
+            option's name in its place (``taichi_seg.cli.flags.cli_flags``).
+        lifted_by: the keyword argument that lifts this refusal (``"force"``: a soft limit of
+            :mod:`taichi_seg.limits`), or None; when set, the message says ``pass <name>=True``,
+            which a front end words as its own option (``pass --force``).
     """
 
-    def __init__(self, *args, argument: str | None = None):
+    def __init__(self, *args, argument: str | None = None, lifted_by: str | None = None):
         super().__init__(*args)
         self.argument = argument
+        self.lifted_by = lifted_by
 
 
 class SimulationError(TaichiSegError, RuntimeError):

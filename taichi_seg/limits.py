@@ -1,10 +1,10 @@
 """What a run will cost, estimated from its inputs before anything is built, and the limits.
 
 A run is refused with one line naming the cause (and how to go past it) when its estimate is past
-a limit, before a folder, a list or a Taichi field exists, so a typo such as ``--seconds 1e12``
+a limit, before a folder, a list or a Taichi field exists, so a typo such as ``seconds=1e12``
 or ``contact.stiffness = 1e30`` neither hangs nor dies with MemoryError or a Taichi stack dump.
 
-Soft limits (``--force`` goes past them):
+Soft limits (``force=True`` goes past them; the command line's ``--force``):
 
 - :data:`MAX_STEPS` time steps in one run (equilibration + driven): 1e9, 9x the paper's 16-minute
   C1 at dt = 9.0 us;
@@ -31,6 +31,8 @@ MAX_REPLICAS = 100_000
 MAX_SWEEP_POINTS = 100_000
 MAX_AXIS_VALUES = 1_000_000
 MEMORY_FRACTION = 0.5
+#: How a soft limit's message ends (``ConfigError.lifted_by`` is "force").
+FORCE_HINT = "pass force=True to run it anyway (taichi_seg/limits.py)"
 #: Taichi indexes a field with 32-bit integers.
 MAX_FIELD_ELEMENTS = 2**31 - 1
 
@@ -112,32 +114,34 @@ def estimate(params, *, replicas: float, n_slots: float, seconds: float, equilib
 def check(cost: Cost, params, *, force: bool = False, seconds: float | None = None) -> None:
     """ConfigError (one line) when ``cost`` is past a limit; ``force`` lifts the soft ones.
 
-    The counts are checked before the memory (the most specific cause first: ``--seconds 1e12``
-    is "too many time steps", though its records would not fit in memory either).
+    A soft limit's ConfigError says ``pass force=True`` and carries ``lifted_by="force"``, so a
+    front end can name its own option instead (``taichi_seg.cli.flags``). The counts are checked
+    before the memory (the most specific cause first: ``seconds=1e12`` is "too many time steps",
+    though its records would not fit in memory either).
     """
     have = physical_memory()
-    hint = "; pass --force to run it anyway (taichi_seg/limits.py)"
+    hint = f"; {FORCE_HINT}"
     if not force:
         if cost.replicas > MAX_REPLICAS:
             raise ConfigError(f"this run would hold {cost.replicas:.3g} replicas, past the limit of "
-                              f"{MAX_REPLICAS}{hint}")
+                              f"{MAX_REPLICAS}{hint}", lifted_by="force")
         if cost.steps > MAX_STEPS:
             why = (f"dt = {cost.dt:.3g} s is collision_time / {params.profile.dt_divisor:g} from contact.stiffness = "
                    f"{params.stiffness:.3g} N/m" if params.numerics.dt == "auto"
                    else f"numerics.dt = {cost.dt:.3g} s")
             span = f"{seconds:.3g} s driven, " if seconds is not None else ""
             raise ConfigError(f"this run would take {cost.steps:.3g} time steps ({span}{why}), past the limit "
-                              f"of {MAX_STEPS:.3g}{hint}")
+                              f"of {MAX_STEPS:.3g}{hint}", lifted_by="force")
         if cost.sphere_steps > MAX_SPHERE_STEPS:
             raise ConfigError(f"this run would take {cost.sphere_steps:.3g} sphere-steps (days of CPU time at "
-                              f"~2.5e7/s), past the limit of {MAX_SPHERE_STEPS:.3g}{hint}")
+                              f"~2.5e7/s), past the limit of {MAX_SPHERE_STEPS:.3g}{hint}", lifted_by="force")
     if cost.memory > have:
         raise ConfigError(f"this run would need about {_gib(cost.memory)} of memory, more than this machine's "
                           f"{_gib(have)} (box, sphere counts, replicas, numerics capacities, or the records of "
                           f"a very long run); it cannot run here")
     if not force and cost.memory > MEMORY_FRACTION * have:
         raise ConfigError(f"this run would need about {_gib(cost.memory)} of memory, more than "
-                          f"{MEMORY_FRACTION:.0%} of this machine's {_gib(have)}{hint}")
+                          f"{MEMORY_FRACTION:.0%} of this machine's {_gib(have)}{hint}", lifted_by="force")
 
 
 def estimate_and_check(params, *, force: bool = False, **inputs) -> Cost:

@@ -28,8 +28,7 @@ def c2_text() -> str:
 
 
 def commands(monkeypatch):
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ("taichi_seg.commands", "taichi_seg.analysis.commands",
-                                                 "taichi_seg.interop.commands", "taichi_seg.render.commands"))
+    monkeypatch.setattr(cli, "GROUPS", (cli.runs, cli.analysis, cli.interop, cli.render))
 
 
 def snapshots(n=2, r=1, slots=3, drop=()):

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from taichi_seg.analysis import plots
-from taichi_seg.analysis.commands import add_subcommands
-from taichi_seg.sweep import commands as sweep_commands
+from taichi_seg.cli import sweep as sweep_commands
+from taichi_seg.cli.analysis import add_subcommands
 from taichi_seg.analysis.escape import PAPER
 from taichi_seg.sweep.reproduce import PLANS, reproduce
 from taichi_seg.analysis.neighbours import NeighbourStats
@@ -186,7 +186,7 @@ def test_reproduce_with_fake_runner_agrees(tmp_path):
 def test_shipped_second_column_runs_c2_rows_on_c2_dilute(tmp_path):
     """The shipped second column (scenarios/second_column.json) swaps the C2 rows, variants
     included, onto the c2-dilute scenario and names itself in the report (no 'calibrated')."""
-    from taichi_seg.sweep.commands import SHIPPED_CALIBRATION
+    from taichi_seg.cli.sweep import SHIPPED_CALIBRATION
     from taichi_seg.sweep.reproduce import load_calibration
 
     cal = load_calibration(SHIPPED_CALIBRATION)

@@ -21,9 +21,8 @@ from taichi_seg.runfolder import IDENTITY, MANIFEST, SNAPSHOTS, TIMESERIES, RunF
 
 pytest.importorskip("taichi")
 
-#: Only this module's subcommands, so these tests do not depend on the other command modules.
-_CLI = ("import sys; from taichi_seg import cli; cli.COMMAND_MODULES = ('taichi_seg.commands',); "
-        "sys.exit(cli.main())")
+#: Only the run group's subcommands (taichi_seg.cli.runs), so these tests do not depend on the other groups.
+_CLI = "import sys; from taichi_seg import cli; cli.GROUPS = (cli.runs,); sys.exit(cli.main())"
 
 TINY = ["--n-smooth", "5", "--n-rough", "5", "--replicas", "2", "--equilibration", "0.01", "--threads", "1",
         "--sample-every", "0.2", "--snapshot-every", "2", "--set", "drive.amplitude=0.03", "--quiet"]
@@ -31,7 +30,7 @@ TINY = ["--n-smooth", "5", "--n-rough", "5", "--replicas", "2", "--equilibration
 
 @pytest.fixture
 def main(monkeypatch):
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ("taichi_seg.commands",))
+    monkeypatch.setattr(cli, "GROUPS", (cli.runs,))
     return cli.main
 
 
@@ -191,7 +190,7 @@ def interrupted(*args, **kwargs):
         time.sleep(0.5)
     return real(*args, **kwargs)
 protocol.new_simulation = interrupted
-cli.COMMAND_MODULES = ("taichi_seg.commands",)
+cli.GROUPS = (cli.runs,)
 sys.exit(cli.main(sys.argv[2:]))
 """
 

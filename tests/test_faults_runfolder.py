@@ -129,7 +129,7 @@ def test_resume_of_a_locked_folder_is_one_line_and_writes_nothing(main, capsys, 
     before = (run / MANIFEST).read_bytes(), (run / TIMESERIES).read_bytes()
     holder = RunLock.acquire(run)
     try:
-        code = ("import sys; from taichi_seg import cli; cli.COMMAND_MODULES = ('taichi_seg.commands',); "
+        code = ("import sys; from taichi_seg import cli; cli.GROUPS = (cli.runs,); "
                 f"sys.exit(cli.main(['resume', {str(run)!r}]))")
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     finally:

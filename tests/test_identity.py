@@ -68,7 +68,7 @@ def runs(tmp_path_factory):
 
 @pytest.fixture
 def main(monkeypatch):
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ("taichi_seg.commands",))
+    monkeypatch.setattr(cli, "GROUPS", (cli.runs,))
     return cli.main
 
 

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from taichi_seg.errors import ConfigError, TaichiSegError
-from taichi_seg.interop import commands
+from taichi_seg.cli import interop as commands
 from taichi_seg.interop import formats
 from taichi_seg.params import load_params
 
 def main(argv):
-    """``taichi-seg`` with only the interop subcommands (the suite tests this module, not cli.py)."""
+    """``taichi-seg`` with only the interop subcommands (the suite tests this group, not the whole parser)."""
     import argparse
 
     parser = argparse.ArgumentParser(prog="taichi-seg")

@@ -1,5 +1,6 @@
 """Cost limits (taichi_seg/limits.py): a run's cost estimated from its inputs alone, the soft limits
-that --force lifts and the hard ones it does not, each refused with one line before anything is built.
+that ``force=True`` (the CLI's --force) lifts and the hard ones it does not, each refused with one line
+before anything is built.
 
 The unit tests call :func:`estimate` and :func:`check` on the shipped C2 parameters (no Taichi);
 the last ones go through ``resolve`` and the ``run`` and ``sweep`` commands.
@@ -8,6 +9,7 @@ the last ones go through ``resolve`` and the ``run`` and ``sweep`` commands.
 import pytest
 
 from taichi_seg import cli, limits
+from taichi_seg.cli.flags import lift_in_flags
 from taichi_seg.errors import ConfigError
 from taichi_seg.params import load_params
 from cli_helpers import one_line as _one_line
@@ -57,9 +59,10 @@ def test_a_cheap_run_passes(c2, ram):
 ])
 def test_a_soft_limit_is_one_line_that_force_lifts(c2, ram, change, needle):
     cost = limits.Cost(**{**_cost(c2).__dict__, **change})
-    with pytest.raises(ConfigError, match="--force") as info:
+    with pytest.raises(ConfigError, match="pass force=True") as info:  # the argument, not the CLI's flag
         limits.check(cost, c2)
-    assert needle in str(info.value) and "\n" not in str(info.value)
+    assert needle in str(info.value) and "\n" not in str(info.value) and "--" not in str(info.value)
+    assert info.value.lifted_by == "force" and "pass --force" in lift_in_flags(info.value)
     limits.check(cost, c2, force=True)
 
 
@@ -140,7 +143,7 @@ def test_runs_past_the_limits_are_refused_at_once(main, capsys, tmp_path, args, 
 def test_force_goes_past_a_soft_limit_only():
     from taichi_seg.scenarios import resolve
 
-    with pytest.raises(ConfigError, match="--force"):
+    with pytest.raises(ConfigError, match="pass force=True"):
         resolve("c2", overrides={"contact.stiffness": 1e14})  # dt 7e-11 s: 1e13 steps
     resolve("c2", overrides={"contact.stiffness": 1e14}, force=True)  # steps are a soft limit
     with pytest.raises(ConfigError, match="cannot run here"):  # more memory than the machine has
@@ -148,7 +151,7 @@ def test_force_goes_past_a_soft_limit_only():
 
 
 def test_sweeps_past_the_limits_are_refused(main, capsys, tmp_path, monkeypatch):
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ("taichi_seg.sweep.commands",))
+    monkeypatch.setattr(cli, "GROUPS", (cli.sweep,))
     out = tmp_path / "sw"
     _one_line(main, ["sweep", "c2", "--grid", "drive.amplitude=0.01:0.03:1000000000", "--out", str(out)],
               capsys, "per axis")

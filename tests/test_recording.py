@@ -168,7 +168,7 @@ def test_movie_without_renderer_is_a_clean_error(tmp_path, monkeypatch, capsys):
     from taichi_seg import cli
 
     monkeypatch.setitem(sys.modules, "taichi_seg.render", None)  # import fails as if not installed
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ("taichi_seg.commands",))
+    monkeypatch.setattr(cli, "GROUPS", (cli.runs,))
     assert cli.main(["run", "c2", "--movie", "--out", str(tmp_path / "run")]) == 2
     assert "--movie needs taichi_seg.render" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []

@@ -373,7 +373,7 @@ def test_observer_films_snapshots_or_a_simulation(tmp_path, c2):
 def test_render_command(tmp_path, capsys):
     import argparse
 
-    from taichi_seg.render import commands
+    from taichi_seg.cli import render as commands
 
     parser = argparse.ArgumentParser()
     commands.add_subcommands(parser.add_subparsers())

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from taichi_seg.commands import cli_flags
+from taichi_seg.cli.flags import cli_flags
 from taichi_seg.errors import ConfigError
 from taichi_seg.params import load_params
 from taichi_seg.scenarios import RunPlan, resolve, shipped_scenarios

@@ -1,8 +1,9 @@
 """CLI subcommand ``view`` (the live GGUI viewer), registered by ``taichi_seg.cli`` by module name.
 
 The viewer sits above the package: it imports ``taichi_seg``, never the reverse. ``taichi_seg.cli``
-lists this module's name in ``COMMAND_MODULES`` and imports it only while building the parser, so
-``taichi-seg view`` works while no module of ``taichi_seg`` imports ``viewer``.
+names this module once, in ``taichi_seg.cli.VIEWER`` (one of its ``GROUPS``), and imports it only
+while building the parser, so ``taichi-seg view`` works while no module of ``taichi_seg`` imports
+``viewer``; without the viewer installed the command is left out.
 """
 
 from __future__ import annotations

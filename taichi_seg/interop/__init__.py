@@ -5,7 +5,6 @@
 - :mod:`taichi_seg.interop.lammps`: map our :class:`~taichi_seg.params.Params` onto LAMMPS's
   GRANULAR keywords, write input decks, run ``lmp`` and parse its output.
 - :mod:`taichi_seg.interop.crosscheck`: the cases run in both codes (benchmarks/lammps, tests).
-- :mod:`taichi_seg.interop.commands`: the ``taichi-seg export`` subcommand.
 
 Nothing here imports Taichi at import time.
 """

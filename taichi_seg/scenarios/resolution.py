@@ -9,7 +9,7 @@ manifest (:meth:`RunPlan.to_dict`) and rebuilt from it (:meth:`RunPlan.from_dict
 
 Errors name the argument they are about (``ConfigError.argument``: ``"overrides"``,
 ``"seconds"``, ...) in its own words; a command line names its own options for them
-(``taichi_seg.commands.cli_flags``).
+(``taichi_seg.cli.flags.cli_flags``).
 """
 
 from __future__ import annotations

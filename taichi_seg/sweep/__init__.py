@@ -7,7 +7,8 @@
   and mu_r ratio; :mod:`.figures`, :mod:`.report`;
 - :mod:`.calibrate`: coarse-to-fine search of the paper's uncertainties and the open choices;
 - :mod:`.threshold`: Gamma at which one sphere of each species first crosses the crest;
-- :mod:`.commands`: the ``sweep``, ``calibrate`` and ``threshold`` subcommands.
+- the ``sweep``, ``calibrate``, ``threshold`` and ``reproduce`` subcommands are
+  :mod:`taichi_seg.cli.sweep`.
 
 Nothing here imports Taichi at import time; batches do, in whichever process runs them.
 """

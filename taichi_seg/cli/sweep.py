@@ -1,7 +1,7 @@
 """Subcommands ``sweep``, ``calibrate``, ``threshold`` and ``reproduce`` of the ``taichi-seg`` command.
 
-Argument parsing only; the work is in :mod:`.core`, :mod:`.calibrate`, :mod:`.threshold` and
-:mod:`.reproduce`.
+Argument parsing only; the work is in :mod:`taichi_seg.sweep`'s :mod:`~taichi_seg.sweep.core`,
+:mod:`~taichi_seg.sweep.calibrate`, :mod:`~taichi_seg.sweep.threshold` and :mod:`~taichi_seg.sweep.reproduce`.
 ``sweep`` and ``calibrate`` print their folder on stdout when done; progress goes to stderr.
 """
 
@@ -13,11 +13,9 @@ import shlex
 import sys
 from pathlib import Path
 
-from ..commands import cli_flags
 from ..errors import ConfigError, TaichiSegError
 from ..params import PROFILE_HELP, PROFILES, parse_override, parse_overrides, profile_overrides
-
-
+from .flags import cli_flags
 
 
 def _stamp() -> str:
@@ -27,7 +25,7 @@ def _stamp() -> str:
 
 
 def _executor(args):
-    from .executors import make_executor
+    from ..sweep.executors import make_executor
 
     return make_executor(args.executor, args.workers, args.scheduler)
 
@@ -46,10 +44,10 @@ def _add_execution(p) -> None:
     p.add_argument("--profile", choices=tuple(PROFILES), help=PROFILE_HELP + " (none: the configs')")
 
 
-@cli_flags()
+@cli_flags(axis="--grid", axes="--grid")
 def cmd_sweep(args) -> int:
-    from .core import SweepSpec, run_sweep
-    from .grid import parse_axis
+    from ..sweep.core import SweepSpec, run_sweep
+    from ..sweep.grid import parse_axis
 
     if not args.grid:
         raise ConfigError("sweep needs at least one --grid key=lo:hi:n")
@@ -98,8 +96,8 @@ def _choices(items) -> dict:
 
 @cli_flags(overrides="--fix")
 def cmd_calibrate(args) -> int:
-    from .calibrate import DEFAULT_BOX, DEFAULT_CHOICES, calibrate
-    from .grid import check_keys
+    from ..sweep.calibrate import DEFAULT_BOX, DEFAULT_CHOICES, calibrate
+    from ..sweep.grid import check_keys
 
     ranges, picks, fixed = _ranges(args.range), _choices(args.choices), parse_overrides(args.fix, "--fix")
     check_keys([("--fix", k) for k in fixed] + [("--range", k) for k in ranges] + [("--choices", k) for k in picks])
@@ -125,10 +123,10 @@ def cmd_calibrate(args) -> int:
     return 0
 
 
-@cli_flags()
+@cli_flags(axis="--grid")  # parse_axis's messages, as before: --grid '<drive.gamma=...>'
 def cmd_threshold(args) -> int:
-    from .grid import parse_axis
-    from .threshold import lone_sphere_thresholds, threshold_text
+    from ..sweep.grid import parse_axis
+    from ..sweep.threshold import lone_sphere_thresholds, threshold_text
 
     gammas = parse_axis(f"drive.gamma={args.gamma}").values
     result = lone_sphere_thresholds(args.scenario, gammas, seconds=args.seconds, starts=args.starts,
@@ -146,7 +144,7 @@ SHIPPED_CALIBRATION = Path(__file__).resolve().parent.parent / "scenarios" / "se
 
 
 def cmd_reproduce(args) -> int:
-    from .reproduce import load_calibration, load_runner, reproduce
+    from ..sweep.reproduce import load_calibration, load_runner, reproduce
 
     size = "full" if args.full else ("tiny" if args.tiny else "quick")
     load_runner()  # fails with one line before anything is created

@@ -5,7 +5,7 @@ manifest of a run folder (:func:`taichi_seg.runfolder.load_run`) and writes one 
 frame per snapshot:
 ``replica<r>.lammpstrj`` (LAMMPS ``dump custom``: id type x y z radius vx vy vz omegax omegay
 omegaz) or ``replica<r>.xyz`` (extended XYZ). Default output folder: ``DIR/export-<format>/``.
-The written paths go to stdout. Formats: :mod:`taichi_seg.interop.formats`.
+The written paths go to stdout. Formats: :mod:`taichi_seg.interop.formats`, the LAMMPS side :mod:`taichi_seg.interop`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ FORMATS = ("lammps-dump", "xyz")
 
 def cmd_export(args) -> int:
     from ..runfolder import SNAPSHOT_FIELDS, load_run
-    from .formats import export_snapshots
+    from ..interop.formats import export_snapshots
 
     run = Path(args.dir)
     params, _, arrays = load_run(run, require=("time", *SNAPSHOT_FIELDS))

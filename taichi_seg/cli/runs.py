@@ -1,41 +1,17 @@
 """Subcommands ``run``, ``resume``, ``list`` and ``info`` of the ``taichi-seg`` command.
 
 Thin wrappers: argument parsing here, the work in :mod:`taichi_seg.recording` and
-:mod:`taichi_seg.scenarios`. ``run`` and ``resume`` print the run folder on stdout when done;
+:mod:`taichi_seg.scenarios`; ``demo`` is :mod:`.demo`. ``run`` and ``resume`` print the run folder on stdout when done;
 messages and the progress bar go to stderr.
 """
 
 from __future__ import annotations
 
-import functools
 import sys
 
-from .errors import ConfigError, TaichiSegError
-from .params import PROFILE_HELP, PROFILES, parse_overrides, profile_overrides
-
-
-def cli_flags(**flags: str):
-    """Decorator of a subcommand: a ConfigError about a library argument (``exc.argument``, the
-    first word of its message) names the command's option for it instead.
-
-    ``overrides`` becomes ``--set`` and any other argument ``--`` plus its name with hyphens
-    (``n_smooth`` -> ``--n-smooth``) unless ``flags`` maps it (``overrides="--fix"``).
-    """
-    table = {"overrides": "--set", **flags}
-
-    def decorate(command):
-        @functools.wraps(command)
-        def run(args) -> int:
-            try:
-                return command(args)
-            except ConfigError as exc:
-                name, message = exc.argument, str(exc)
-                if not name or not message.startswith(name) or message[len(name):][:1] not in (" ", ":"):
-                    raise
-                flag = table.get(name, "--" + name.replace("_", "-"))
-                raise ConfigError(flag + message[len(name):]) from exc
-        return run
-    return decorate
+from ..errors import ConfigError, TaichiSegError
+from ..params import PROFILE_HELP, PROFILES, parse_overrides, profile_overrides
+from .flags import cli_flags
 
 
 def _groups(text: str | None):
@@ -60,7 +36,7 @@ def _times(text: str | None, scenario: str, seconds: float | None):
     except ValueError:
         raise ConfigError(f"--snapshot-times must be comma-separated seconds, e.g. 60,360,960 (got {text!r})") from None
     if seconds is None:
-        from .scenarios import load_scenario
+        from ..scenarios import load_scenario
 
         seconds = load_scenario(scenario).seconds
     for t in times:
@@ -76,7 +52,7 @@ def movie_observers(movie: bool) -> list:
     if not movie:
         return []
     try:
-        from .render import movie_factory  # imported only for --movie: the renderer has its own kernels
+        from ..render import movie_factory  # imported only for --movie: the renderer has its own kernels
     except ImportError as exc:
         raise TaichiSegError(f"--movie needs taichi_seg.render.MovieObserver, which is not available "
                              f"here ({exc}); record with --snapshot-every and render later") from None
@@ -85,7 +61,7 @@ def movie_observers(movie: bool) -> list:
 
 @cli_flags()
 def cmd_run(args) -> int:
-    from .recording import progress_wanted, run_scenario
+    from ..recording import progress_wanted, run_scenario
 
     path = run_scenario(
         args.scenario, seconds=args.seconds, replicas=args.replicas, seed=args.seed, variant=args.variant,
@@ -103,7 +79,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_resume(args) -> int:
-    from .recording import progress_wanted, resume_run
+    from ..recording import progress_wanted, resume_run
 
     print(resume_run(args.folder, checkpoint_every=args.checkpoint_every, progress=progress_wanted(args.quiet),
                      observers=movie_observers(args.movie), force=args.force))
@@ -111,7 +87,7 @@ def cmd_resume(args) -> int:
 
 
 def cmd_list(args) -> int:
-    from .scenarios import list_scenarios
+    from ..scenarios import list_scenarios
 
     scenarios = list_scenarios()
     width = max((len(name) for name, _, _ in scenarios), default=0)
@@ -123,7 +99,7 @@ def cmd_list(args) -> int:
 
 
 def cmd_info(args) -> int:
-    from .recording import summarize
+    from ..recording import summarize
 
     print(summarize(args.folder))
     return 0

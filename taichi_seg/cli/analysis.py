@@ -1,4 +1,4 @@
-"""Subcommand ``analyze`` of the ``taichi-seg`` command (``reproduce`` is in taichi_seg/sweep/commands.py).
+"""Subcommand ``analyze`` of the ``taichi-seg`` command (``reproduce`` is in :mod:`taichi_seg.cli.sweep`).
 
 ``analyze DIR`` writes figures (PNG, PDF) and ``analysis.json`` into a run folder and prints a
 short summary.
@@ -37,7 +37,7 @@ def _summary(result: dict) -> list[str]:
 
 
 def cmd_analyze(args) -> int:
-    from .run import analyze_run
+    from ..analysis.run import analyze_run
 
     result = analyze_run(args.folder, k=args.k, figures=not args.no_figures, n_perm=args.permutations)
     print("\n".join(_summary(result)))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .movie import FORMATS
-from .style import COLOUR_MODES, PALETTES
+from ..render.movie import FORMATS
+from ..render.style import COLOUR_MODES, PALETTES
 
 
 def add_subcommands(subparsers) -> None:
@@ -34,7 +34,7 @@ def add_subcommands(subparsers) -> None:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from .movie import render_run
+    from ..render.movie import render_run
 
     out = render_run(args.run_dir, fps=args.fps, fmt=args.fmt, replica=args.replica, out=args.out,
                      stride=args.stride, start=args.start, end=args.end, backend=args.backend, arch=args.arch,

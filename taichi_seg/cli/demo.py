@@ -18,8 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import TaichiSegError
-from .runfolder import utc_stamp
+from ..errors import TaichiSegError
+from ..runfolder import utc_stamp
 
 #: (scenario, run options) of the demo; "quick" is for tests and smoke checks.
 PLANS = {
@@ -39,9 +39,9 @@ PLANS = {
 def run_demo(out: Path | None = None, quick: bool = False, arch: str = "cpu", progress: bool = False,
              movie_format: str = "mp4") -> Path:
     """Run, analyse and film the demo; returns the demo folder."""
-    from .analysis.run import analyze_run
-    from .run.session import run_scenario
-    from .render.movie import render_run
+    from ..analysis.run import analyze_run
+    from ..run.session import run_scenario
+    from ..render.movie import render_run
 
     plans = PLANS["quick" if quick else "full"]
     if out is None:
@@ -67,7 +67,7 @@ def _say(text: str) -> None:
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    from .run.writers import progress_wanted
+    from ..run.writers import progress_wanted
 
     path = run_demo(out=args.out, quick=args.quick, arch=args.arch, progress=progress_wanted(args.quiet),
                     movie_format=args.format)

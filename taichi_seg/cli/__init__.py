@@ -1,7 +1,19 @@
 """The ``taichi-seg`` command: argparse subcommands, one clear line per error.
 
-Subcommands live in the modules of :data:`COMMAND_MODULES`; each module exposes
-``add_subcommands(subparsers)`` and gives every parser it adds ``func=callable(args) -> int``.
+The command groups are this package's modules, imported below, one per group (each exposes
+``add_subcommands(subparsers)`` and gives every parser it adds ``func=callable(args) -> int``):
+
+- :mod:`.runs`: ``run``, ``resume``, ``list``, ``info``;
+- :mod:`.demo`: ``demo`` (and :func:`~taichi_seg.cli.demo.run_demo`);
+- :mod:`.analysis`: ``analyze``; :mod:`.render`: ``render``; :mod:`.interop`: ``export``;
+- :mod:`.sweep`: ``sweep``, ``calibrate``, ``threshold``, ``reproduce``;
+- ``viewer.commands``: ``view``, the one group outside the package, registered by name
+  (:data:`VIEWER`): the viewer imports ``taichi_seg``, so ``taichi_seg`` never imports it.
+
+Library errors name arguments, not flags; :mod:`.flags` words them as the command's options.
+The groups keep their heavy imports (Taichi, matplotlib, scipy) inside the command functions, so
+``taichi-seg --help`` loads only argparse, numpy and the parameter tables.
+
 Errors that are the user's (``TaichiSegError``, bad files) print one line on stderr and exit 2;
 ``--debug`` shows the traceback instead. Ctrl-C exits 130 and SIGTERM 143 (128 + the signal), each
 with one line (the handlers: :mod:`taichi_seg.signals`); running out of memory is one line too. A
@@ -17,19 +29,18 @@ import os
 import sys
 from typing import Sequence
 
-from . import signals
-from .errors import TaichiSegError
+from .. import signals
+from ..errors import ConfigError, TaichiSegError
+from . import analysis, demo, interop, render, runs, sweep
+from .flags import lift_in_flags
 
-#: Modules that contribute subcommands, in the order they appear in ``--help``.
-COMMAND_MODULES = (
-    "taichi_seg.commands",          # run, resume, list, info
-    "taichi_seg.demo",              # demo
-    "taichi_seg.analysis.commands",  # analyze
-    "taichi_seg.render.commands",    # render
-    "viewer.commands",               # view (the viewer sits above the package; imported by name, here only)
-    "taichi_seg.interop.commands",   # export
-    "taichi_seg.sweep.commands",     # sweep, calibrate, threshold, reproduce
-)
+#: The viewer's command group, the one registered by module name: ``viewer`` sits above the
+#: package (docs/CONTRACT.md, layer 10), so this string is the only place ``taichi_seg`` names it,
+#: and the group is skipped where the viewer is not installed.
+VIEWER = "viewer.commands"
+
+#: The command groups in the order of ``--help``: modules, and :data:`VIEWER` by name.
+GROUPS = (runs, demo, analysis, render, VIEWER, interop, sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,16 +50,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name and (name == exc.name or name.startswith(exc.name + ".")):
-                # that part of the package is not present in this build
-                continue
-            raise
-        module.add_subcommands(sub)
+    for group in GROUPS:
+        module = _by_name(group) if isinstance(group, str) else group
+        if module is not None:
+            module.add_subcommands(sub)
     return parser
+
+
+def _by_name(name: str):
+    """The module ``name``, or None when its top-level package is not installed here."""
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name and (name == exc.name or name.startswith(exc.name + ".")):
+            return None
+        raise
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -88,7 +104,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (TaichiSegError, OSError) as exc:
         if args.debug:
             raise
-        print(f"taichi-seg: error: {exc}", file=sys.stderr)
+        # a soft limit says "pass force=True": every command words it as its flag (the decorated
+        # ones, cli_flags, already have)
+        message = lift_in_flags(exc) if isinstance(exc, ConfigError) else str(exc)
+        print(f"taichi-seg: error: {message}", file=sys.stderr)
         return 2
     except Exception as exc:  # an internal error: still one line unless --debug
         if args.debug:
@@ -131,5 +150,4 @@ def _silence_stdout() -> None:
         pass
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+__all__ = ["GROUPS", "VIEWER", "build_parser", "main"]

@@ -1,0 +1,70 @@
+"""Library errors in the command line's terms: an argument's name becomes the command's flag.
+
+A library error names the argument at fault, never a flag (docs/CONTRACT.md, *Parameters*): a
+``ConfigError`` whose :attr:`~taichi_seg.errors.ConfigError.argument` is ``"overrides"`` starts
+with that word, and one that a keyword lifts (:attr:`~taichi_seg.errors.ConfigError.lifted_by`,
+``"force"``: the soft limits of :mod:`taichi_seg.limits`) ends with ``pass force=True ...``. A
+command decorated with :func:`cli_flags` puts its own option in each place (``--set``,
+``--force``); :func:`lift_in_flags` is the second half alone, for the commands without a table.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Mapping
+
+from ..errors import ConfigError
+
+#: Flags of the library arguments whose option is not ``--`` plus the name with hyphens.
+DEFAULT_FLAGS = {"overrides": "--set"}
+
+
+def flag(name: str, table: Mapping[str, str] = DEFAULT_FLAGS) -> str:
+    """The option that gives library argument ``name``: ``table``'s, else ``--`` plus the name
+    with hyphens (``n_smooth`` -> ``--n-smooth``)."""
+    return table.get(name, "--" + name.replace("_", "-"))
+
+
+def lift_in_flags(exc: ConfigError, table: Mapping[str, str] = DEFAULT_FLAGS) -> str:
+    """``exc``'s message with its ``pass <argument>=True`` hint naming the flag instead (``pass --force``)."""
+    message = str(exc)
+    if exc.lifted_by:
+        message = message.replace(f"pass {exc.lifted_by}=True", f"pass {flag(exc.lifted_by, table)}")
+    return message
+
+
+def in_flags(exc: ConfigError, table: Mapping[str, str] = DEFAULT_FLAGS) -> str:
+    """``exc``'s message in a command's terms: the argument it starts with and the one that lifts
+    it, each named by its option in ``table`` (or the default ``--name``)."""
+    message = lift_in_flags(exc, table)
+    name = exc.argument
+    if name and message.startswith(name) and message[len(name):][:1] in (" ", ":"):
+        message = flag(name, table) + message[len(name):]
+    return message
+
+
+def cli_flags(**flags: str):
+    """Decorator of a subcommand: a ConfigError about a library argument (``exc.argument``, the
+    first word of its message; ``exc.lifted_by``, the keyword its hint names) names the command's
+    option for it instead.
+
+    ``overrides`` becomes ``--set`` and any other argument ``--`` plus its name with hyphens
+    (``n_smooth`` -> ``--n-smooth``) unless ``flags`` maps it (``overrides="--fix"``).
+    """
+    table = {**DEFAULT_FLAGS, **flags}
+
+    def decorate(command):
+        @functools.wraps(command)
+        def run(args) -> int:
+            try:
+                return command(args)
+            except ConfigError as exc:
+                message = in_flags(exc, table)
+                if message == str(exc):
+                    raise
+                raise ConfigError(message) from exc
+        return run
+    return decorate
+
+
+__all__ = ["DEFAULT_FLAGS", "cli_flags", "flag", "in_flags", "lift_in_flags"]
