@@ -274,9 +274,9 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
     box, choices, fixed = _search_space(box, choices, fixed)
     check_search(scenario, box, choices, fixed)
     if points < 2:
-        raise ConfigError("--points must be at least 2 (one per stage)")
+        raise ConfigError("points must be at least 2 (one per stage)", argument="points")
     if target not in TARGETS:
-        raise ConfigError(f"--target must be one of {', '.join(TARGETS)} (got {target!r})")
+        raise ConfigError(f"target must be one of {', '.join(TARGETS)} (got {target!r})", argument="target")
     prefix = "" if seed == 0 else f"seed{seed}-"  # seed 0 keeps the original layout
     stages = _Stages.of(points, coarse_fraction, refine, seconds, seeds, coarse_seconds, coarse_seeds)
     if "numerics.dt" not in fixed:

@@ -1,4 +1,4 @@
-"""Sweep grids: ``--grid key=lo:hi:n`` axes, their product as parameter points, and batching.
+"""Sweep grids: ``key=lo:hi:n`` axes, their product as parameter points, and batching.
 
 An axis is a dotted parameter key with its values: ``drive.amplitude=0.010:0.030:9`` (nine evenly
 spaced values, ends included), ``substrate.rolling_friction=force,deceleration`` (a list; each
@@ -29,7 +29,7 @@ from ..params import GRAVITY, PER_REPLICA_KEYS, Params, parse_override
 
 #: Pseudo-key: Gamma = A omega^2 / g, converted to drive.amplitude at the point's frequency.
 GAMMA_KEY = "drive.gamma"
-#: Hard cap of :func:`expand` (the soft one, ``limits.MAX_SWEEP_POINTS``, is checked with --force).
+#: Hard cap of :func:`expand` (the soft one, ``limits.MAX_SWEEP_POINTS``, is lifted by ``force``).
 MAX_POINTS_BUILT = 10_000_000
 
 
@@ -45,36 +45,39 @@ class Axis:
         return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in self.values)
 
 
-def parse_axis(text: str) -> Axis:
+def parse_axis(axis: str) -> Axis:
     """Parse ``key=lo:hi:n``, ``key=a,b,c`` or ``key=v`` (values in SI units).
 
     Raises:
-        ConfigError: malformed text, n < 1, or lo:hi:n with non-numbers.
+        ConfigError: malformed text, n < 1, or lo:hi:n with non-numbers (``argument="axis"``: the
+            message starts with the word, which the command line words as ``--grid``).
     """
-    if "=" not in text:
-        raise ConfigError(f"--grid '{text}' must look like key=lo:hi:n or key=a,b,c")
-    key, raw = (s.strip() for s in text.split("=", 1))
+    if "=" not in axis:
+        raise ConfigError(f"axis '{axis}' must look like key=lo:hi:n or key=a,b,c", argument="axis")
+    key, raw = (s.strip() for s in axis.split("=", 1))
     if not key or not raw:
-        raise ConfigError(f"--grid '{text}' needs a key and values")
+        raise ConfigError(f"axis '{axis}' needs a key and values", argument="axis")
     if raw.count(":") == 2 and "," not in raw:
         lo_s, hi_s, n_s = raw.split(":")
         try:
             lo, hi, n = float(lo_s), float(hi_s), int(n_s)
         except ValueError:
-            raise ConfigError(f"--grid '{text}': lo:hi:n needs two numbers and an integer") from None
+            raise ConfigError(f"axis '{axis}': lo:hi:n needs two numbers and an integer", argument="axis") from None
         if n < 1 or not (math.isfinite(lo) and math.isfinite(hi)):
-            raise ConfigError(f"--grid '{text}': n must be >= 1 and lo, hi finite")
+            raise ConfigError(f"axis '{axis}': n must be >= 1 and lo, hi finite", argument="axis")
         if lo > hi:
-            raise ConfigError(f"--grid '{text}': a reversed range (lo {lo:g} > hi {hi:g}); give it as lo:hi:n")
+            raise ConfigError(f"axis '{axis}': a reversed range (lo {lo:g} > hi {hi:g}); give it as lo:hi:n",
+                              argument="axis")
         from ..limits import MAX_AXIS_VALUES
 
         if n > MAX_AXIS_VALUES:
-            raise ConfigError(f"--grid '{text}': {n} values, past the limit of {MAX_AXIS_VALUES} per axis")
+            raise ConfigError(f"axis '{axis}': {n} values, past the limit of {MAX_AXIS_VALUES} per axis",
+                              argument="axis")
         values = (lo,) if n == 1 else tuple(float(v) for v in np.linspace(lo, hi, n))
         return Axis(key, values)
     values = tuple(parse_override(f"{key}={item.strip()}")[1] for item in raw.split(",") if item.strip())
     if not values:
-        raise ConfigError(f"--grid '{text}' has no values")
+        raise ConfigError(f"axis '{axis}' has no values", argument="axis")
     return Axis(key, values)
 
 
@@ -86,8 +89,9 @@ def check_keys(given: Sequence[tuple[str, str]]) -> None:
     """ConfigError for a key given twice, or a key together with a derived key that overrides it.
 
     Args:
-        given: ``(where, key)`` pairs, e.g. ``("--set", "drive.amplitude")``,
-            ``("--grid", "drive.gamma")``; ``where`` names the option in the message.
+        given: ``(where, key)`` pairs, e.g. ``("overrides", "drive.amplitude")``,
+            ``("axes", "drive.gamma")``; ``where`` names the argument (or the caller's option) in
+            the message.
     """
     seen: dict[str, str] = {}
     for where, key in given:
@@ -104,8 +108,9 @@ def check_keys(given: Sequence[tuple[str, str]]) -> None:
 
 
 def check_value(key: str, value: Any, base: Params, where: str) -> None:
-    """ConfigError unless ``key = value`` is a valid override of ``base``, checked as ``--set``
-    checks it (type, range, the other parameters), and a finite number where it is a number.
+    """ConfigError unless ``key = value`` is a valid override of ``base``, checked as ``overrides``
+    are (type, range, the other parameters), and a finite number where it is a number; ``where``
+    starts the message.
     ``drive.gamma`` is checked as the amplitude it gives at ``base``'s frequency."""
     if isinstance(value, float) and not math.isfinite(value):
         raise ConfigError(f"{where}: {key} = {value!r} is not a finite number")
@@ -145,10 +150,11 @@ def expand(axes: Sequence[Axis]) -> list[dict[str, Any]]:
     """Every combination of the axes' values, first axis slowest: a list of {key: value}."""
     keys = [a.key for a in axes]
     if len(set(keys)) != len(keys):
-        raise ConfigError(f"--grid names a key twice ({', '.join(keys)})")
+        raise ConfigError(f"axes: a key is named twice ({', '.join(keys)})", argument="axes")
     n = math.prod(len(a.values) for a in axes)
     if n > MAX_POINTS_BUILT:
-        raise ConfigError(f"--grid gives {n:.3g} points, past the {MAX_POINTS_BUILT:.3g} that can be listed")
+        raise ConfigError(f"axes: the grid has {n:.3g} points, past the {MAX_POINTS_BUILT:.3g} that can be listed",
+                          argument="axes")
     return [dict(zip(keys, combo)) for combo in itertools.product(*(a.values for a in axes))]
 
 
