@@ -57,6 +57,21 @@ def test_list_into_a_closed_pipe_is_quiet(argv):
     assert proc.returncode == 0 and err == "", err  # no "Exception ignored ... BrokenPipeError"
 
 
+def test_the_parser_is_every_group_and_loads_no_engine_or_plots():
+    """``taichi-seg --help`` builds the parser from the groups of cli.GROUPS (the viewer's by name,
+    cli.VIEWER) and imports none of Taichi, scipy, matplotlib: they load inside the commands."""
+    code = ("import sys; from taichi_seg import cli; p = cli.build_parser(); "
+            "print(sorted(p._subparsers._group_actions[0].choices)); "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'taichi', 'scipy', 'matplotlib'}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True).stdout
+    commands, heavy = out.splitlines()
+    assert commands == str(sorted(["run", "resume", "list", "info", "demo", "analyze", "render", "view", "export",
+                                   "sweep", "calibrate", "threshold", "reproduce"]))
+    assert heavy == "[]"
+    assert cli.VIEWER in cli.GROUPS and all(isinstance(g, str) or g.__name__.startswith("taichi_seg.cli.")
+                                           for g in cli.GROUPS)
+
+
 def test_run_info_and_errors(main, capsys, tmp_path):
     out = tmp_path / "run"
     assert main(["run", "c2", *TINY, "--seconds", "0.2", "--out", str(out)]) == 0

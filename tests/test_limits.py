@@ -140,6 +140,12 @@ def test_runs_past_the_limits_are_refused_at_once(main, capsys, tmp_path, args, 
     assert list(tmp_path.iterdir()) == []
 
 
+def test_the_command_words_the_force_hint_as_its_flag(main, capsys, tmp_path):
+    """The library says ``pass force=True``; ``run`` says ``pass --force`` (cli.flags)."""
+    _one_line(main, ["run", "c2", "--seconds", "1e12", "--out", str(tmp_path / "run"), "--quiet"], capsys,
+              "pass --force to run it anyway")
+
+
 def test_force_goes_past_a_soft_limit_only():
     from taichi_seg.scenarios import resolve
 

@@ -64,6 +64,26 @@ def test_parse_axis_forms():
             parse_axis(bad)
 
 
+def test_grid_and_calibrate_errors_name_arguments_and_the_cli_its_flags(tmp_path):
+    """Library errors name the argument (axis, axes, points, target); cli_flags words each as the
+    command's option (--grid, --points, --target), so the CLI's lines are what they were."""
+    from taichi_seg.cli.flags import in_flags
+    from taichi_seg.sweep.calibrate import calibrate
+
+    cases = [(lambda: parse_axis("drive.amplitude"), "axis 'drive.amplitude' must look like", "axis"),
+             (lambda: expand([parse_axis("drive.amplitude=1,2")] * 2), "axes: a key is named twice", "axes"),
+             (lambda: calibrate("c2", tmp_path / "cal", points=1), "points must be at least 2", "points"),
+             (lambda: calibrate("c2", tmp_path / "cal", target="x"), "target must be one of", "target")]
+    for call, library, argument in cases:
+        with pytest.raises(ConfigError) as info:
+            call()
+        assert str(info.value).startswith(library) and info.value.argument == argument
+        assert "--" not in str(info.value)
+        flag = {"axis": "--grid", "axes": "--grid"}.get(argument, "--" + argument)
+        assert in_flags(info.value, {"axis": "--grid", "axes": "--grid"}).startswith(flag + library[len(argument):])
+    assert not (tmp_path / "cal").exists()
+
+
 def test_gamma_pseudo_key_and_ids():
     base = load_params("c2")
     o = resolve_point({"drive.gamma": 0.13}, base)
