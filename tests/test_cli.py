@@ -21,9 +21,8 @@ from taichi_seg.runfolder import IDENTITY, MANIFEST, SNAPSHOTS, TIMESERIES, RunF
 
 pytest.importorskip("taichi")
 
-#: Only this module's subcommands, so these tests do not depend on the other command modules.
-_CLI = ("import sys; from taichi_seg import cli; cli.COMMAND_MODULES = ('taichi_seg.commands',); "
-        "sys.exit(cli.main())")
+#: Only the run group's subcommands (taichi_seg.cli.runs), so these tests do not depend on the other groups.
+_CLI = "import sys; from taichi_seg import cli; cli.GROUPS = (cli.runs,); sys.exit(cli.main())"
 
 TINY = ["--n-smooth", "5", "--n-rough", "5", "--replicas", "2", "--equilibration", "0.01", "--threads", "1",
         "--sample-every", "0.2", "--snapshot-every", "2", "--set", "drive.amplitude=0.03", "--quiet"]
@@ -31,7 +30,7 @@ TINY = ["--n-smooth", "5", "--n-rough", "5", "--replicas", "2", "--equilibration
 
 @pytest.fixture
 def main(monkeypatch):
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ("taichi_seg.commands",))
+    monkeypatch.setattr(cli, "GROUPS", (cli.runs,))
     return cli.main
 
 
@@ -56,6 +55,21 @@ def test_list_into_a_closed_pipe_is_quiet(argv):
     proc.stdout.close()   # the reader goes away before the first line is written
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0 and err == "", err  # no "Exception ignored ... BrokenPipeError"
+
+
+def test_the_parser_is_every_group_and_loads_no_engine_or_plots():
+    """``taichi-seg --help`` builds the parser from the groups of cli.GROUPS (the viewer's by name,
+    cli.VIEWER) and imports none of Taichi, scipy, matplotlib: they load inside the commands."""
+    code = ("import sys; from taichi_seg import cli; p = cli.build_parser(); "
+            "print(sorted(p._subparsers._group_actions[0].choices)); "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'taichi', 'scipy', 'matplotlib'}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True).stdout
+    commands, heavy = out.splitlines()
+    assert commands == str(sorted(["run", "resume", "list", "info", "demo", "analyze", "render", "view", "export",
+                                   "sweep", "calibrate", "threshold", "reproduce"]))
+    assert heavy == "[]"
+    assert cli.VIEWER in cli.GROUPS and all(isinstance(g, str) or g.__name__.startswith("taichi_seg.cli.")
+                                           for g in cli.GROUPS)
 
 
 def test_run_info_and_errors(main, capsys, tmp_path):
@@ -191,7 +205,7 @@ def interrupted(*args, **kwargs):
         time.sleep(0.5)
     return real(*args, **kwargs)
 protocol.new_simulation = interrupted
-cli.COMMAND_MODULES = ("taichi_seg.commands",)
+cli.GROUPS = (cli.runs,)
 sys.exit(cli.main(sys.argv[2:]))
 """
 
