@@ -253,3 +253,21 @@ def test_resume_never_shortens_the_records(main, capsys, tmp_path, killed_and_re
     assert f"{ckpts[-1].name} is damaged" in err and len([e for e in err.splitlines() if "note:" in e]) == 1
     assert json.loads((run / MANIFEST).read_text())["status"] == "completed"
     _assert_same_run(run, killed_and_ref[1])
+
+
+def test_run_options_errors_name_the_flag_in_the_cli_and_the_argument_in_the_library(tmp_path):
+    """docs/CONTRACT.md *Parameters*: a library error names the argument; the CLI words it as its flag."""
+    import pytest
+
+    from taichi_seg.errors import ConfigError
+    from taichi_seg.run.session import _check_run_options
+
+    with pytest.raises(ConfigError) as exc:
+        _check_run_options(-1.0, None)
+    assert str(exc.value).startswith("checkpoint_every ") and exc.value.argument == "checkpoint_every"
+    with pytest.raises(ConfigError) as exc:
+        _check_run_options(60.0, 0)
+    assert str(exc.value).startswith("threads ") and exc.value.argument == "threads"
+    from taichi_seg.cli.flags import in_flags
+
+    assert in_flags(exc.value).startswith("--threads must be a positive integer")

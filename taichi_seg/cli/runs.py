@@ -78,6 +78,7 @@ def cmd_run(args) -> int:
     return 0
 
 
+@cli_flags()
 def cmd_resume(args) -> int:
     from ..recording import progress_wanted, resume_run
 

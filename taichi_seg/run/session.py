@@ -292,9 +292,10 @@ def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas
 def _check_run_options(checkpoint_every, threads) -> None:
     if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, (int, float)) \
             or not (checkpoint_every >= 0) or not math.isfinite(checkpoint_every):
-        raise ConfigError(f"--checkpoint-every must be a non-negative number of seconds (got {checkpoint_every!r})")
+        raise ConfigError(f"checkpoint_every must be a non-negative number of seconds (got {checkpoint_every!r})",
+                          argument="checkpoint_every")
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
-        raise ConfigError(f"--threads must be a positive integer (got {threads!r})")
+        raise ConfigError(f"threads must be a positive integer (got {threads!r})", argument="threads")
 
 
 def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progress: bool = False,
