@@ -141,6 +141,27 @@ def option_row(folder: Path) -> dict:
     return v
 
 
+def mixing_time(folder: Path, target: float = 0.9) -> list[dict]:
+    """Per replica, when the mixing index would reach ``target``, extrapolated from the run's
+    mixing-index series (analysis.json): a straight line through every snapshot from 120 s on, and
+    the slope of the last 300 s carried on from the last snapshot [min]."""
+    import numpy as np
+
+    m = json.loads((folder / "analysis.json").read_text())["mixing"]
+    t, mix = np.asarray(m["times"], float), np.asarray(m["mixing_index"], float)
+    out = []
+    for r, y in enumerate(mix):
+        sel = t >= 120.0 - 1e-6
+        slope, icpt = np.polyfit(t[sel], y[sel], 1)
+        late = t >= t[-1] - 300.0 - 1e-6
+        s_late = (y[late][-1] - y[late][0]) / (t[late][-1] - t[late][0])
+        out.append({"replica": r, "at_end": float(y[-1]), "t_end_min": float(t[-1] / 60),
+                    "linear_fit_min": float((target - icpt) / slope / 60) if slope > 0 else math.inf,
+                    "last_300s_slope": float(s_late),
+                    "last_slope_min": float((t[-1] + (target - y[-1]) / s_late) / 60) if s_late > 0 else math.inf})
+    return out
+
+
 def _fmt(ms, digits=2) -> str:
     if ms is None:
         return "–"
@@ -154,7 +175,9 @@ def cmd_table(args) -> None:
     out, res = Path(args.out), Path(args.results)
     res.mkdir(parents=True, exist_ok=True)
     folders = {"base": Path(args.base)}
-    folders.update({n: out / "runs" / n for n in OPTIONS if (out / "runs" / n / "manifest.json").exists()})
+    # an option enters once its run has passed the first window (a run stopped part-way is resumable)
+    folders.update({n: out / "runs" / n for n in OPTIONS
+                    if (_manifest(out / "runs" / n).get("progress_time") or 0.0) >= WINDOWS[0][1]})
     folders.update(dict((k, Path(v)) for k, v in (e.split("=", 1) for e in args.extra)))
     walls = _walls(out)
     rows = {}
@@ -178,8 +201,10 @@ def cmd_table(args) -> None:
         ok = [x for x in v["rel_msd_30_120"] if math.isfinite(x)]
         v["rank_key"] = sum(ok) / len(ok) if ok else math.nan
     order = sorted(rows, key=lambda n: (n != "base", -(rows[n]["rank_key"] if math.isfinite(rows[n]["rank_key"]) else -9)))
+    mix_time = mixing_time(folders["base"])
     (res / "summary.json").write_text(json.dumps({"rows": rows, "order": order, "windows": WINDOWS,
-                                                   "snapshot_times": SNAPSHOT_TIMES}, indent=1, default=float) + "\n")
+                                                   "snapshot_times": SNAPSHOT_TIMES, "base_mixing_time_0.9": mix_time},
+                                                  indent=1, default=float) + "\n")
     head = ["option", "reached [s]"]
     for a, b in WINDOWS:
         head += [f"MSD rate {a:g}-{b:g} s [d²/s]", f"mixing slope {a:g}-{b:g} s [1/s]"]
@@ -197,6 +222,12 @@ def cmd_table(args) -> None:
         cells.append(" / ".join(f"{v['mixing_at'][t]:.3f}" if t in v["mixing_at"] else "–" for t in ("60", "120", "360")))
         cells.append("–" if not v["wall_s"] else f"{v['wall_s'] / 60:.0f}")
         lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "The base's mixing time (mixing index 0.9), extrapolated from its 960 s (`mixing_time`):", "",
+              "| seed | mixing index at the end | line through 120-960 s reaches 0.9 at | last 300 s slope [1/s] | "
+              "that slope reaches 0.9 at |", "|---|---|---|---|---|"]
+    for e in mix_time:
+        lines.append(f"| {e['replica']} | {e['at_end']:.3f} at {e['t_end_min']:.0f} min | {e['linear_fit_min']:.0f} min | "
+                     f"{e['last_300s_slope']:.2g} | {e['last_slope_min']:.0f} min |")
     (res / "table.md").write_text("\n".join(lines) + "\n")
     _figure(rows, order, res)
     print("\n".join(lines))
