@@ -100,7 +100,7 @@ def test_failed_run_is_marked_with_reason(tmp_path):
     ({"n_smooth": 4000}, "do not fit"),
     ({"seconds": -1.0}, "seconds"),
     ({"arch": "tpu"}, "unknown arch"),
-    ({"checkpoint_every": -1}, "checkpoint-every"),
+    ({"checkpoint_every": -1}, "checkpoint_every"),  # the argument (CLI: test_cli)
     ({"arch": "cuda"}, "CUDA was requested"),  # where there is no GPU (issue 11, item 11)
     ({"overrides": {"numerics.cell_capacity": 200_000_000}}, "memory"),
     ({"seconds": 1e12}, "time steps"),
