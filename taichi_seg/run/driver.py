@@ -79,13 +79,17 @@ class Driver:
             w.close(event)
 
     def abort(self) -> None:
-        """The run failed or was interrupted: each writer's ``abort`` (errors in one are ignored:
-        the failure being reported matters more)."""
-        for w in self.writers:
-            try:
-                w.abort()
-            except Exception:  # noqa: BLE001 - the failure being reported matters more
-                pass
+        """The run failed or was interrupted: each writer's ``abort`` (:func:`abort_writers`)."""
+        abort_writers(self.writers)
 
 
-__all__ = ["Driver"]
+def abort_writers(writers: Sequence[Writer]) -> None:
+    """Each writer's ``abort``; an error in one is ignored (the failure being reported matters more)."""
+    for w in writers:
+        try:
+            w.abort()
+        except Exception:  # noqa: BLE001 - the failure being reported matters more
+            pass
+
+
+__all__ = ["Driver", "abort_writers"]

@@ -40,10 +40,11 @@ class Schedule:
     snapshots: frozenset  #: steps of requested snapshots and movie frames (with 0 and the end)
     frames: frozenset  #: steps of movie frames
     events: tuple  #: every event step after 0, sorted
-    _stops: frozenset = field(init=False, repr=False, compare=False)
+    _by_trigger: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        self._stops = frozenset(self.events)
+        self._by_trigger = {"frames": self.frames, "snapshots": self.snapshots, "samples": self.samples,
+                            "events": frozenset(self.events)}
 
     @staticmethod
     def _every(interval: float, seconds: float, dt: float, total: int) -> set:
@@ -80,21 +81,12 @@ class Schedule:
         samples = steps | ({0} if start else set())
         return cls(total, frozenset(samples), frozenset(), frozenset(), tuple(sorted(steps)))
 
-    def is_sample(self, step: int) -> bool:
-        return step in self.samples
-
-    def is_frame(self, step: int) -> bool:
-        return step in self.frames
-
     def is_snapshot(self, step: int) -> bool:
         return step in self.snapshots
 
     def fires(self, trigger: str | None, step: int) -> bool:
         """Whether a writer with ``trigger`` (:data:`TRIGGERS`; None: never) sees ``step``."""
-        if trigger is None:
-            return False
-        return step in {"frames": self.frames, "snapshots": self.snapshots, "samples": self.samples,
-                        "events": self._stops}[trigger]
+        return trigger is not None and step in self._by_trigger[trigger]
 
     def next_event(self, step: int) -> int:
         """The first event step after ``step``."""

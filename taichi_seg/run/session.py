@@ -39,7 +39,7 @@ from ..params import Params, params_from_dict
 from ..runfolder import (ANATOMY, CHECKPOINTS, IDENTITY, MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder, git_revision,
                          identity_token, new_identity, notice, read_npz, replica_diffs, utc_now, versions)
 from ..scenarios import RunPlan, resolve
-from .driver import Driver
+from .driver import Driver, abort_writers
 from .schedule import Schedule
 from .writers import (CheckpointWriter, ObserverFactory, ObserverWriter, ProgressWriter, Records, RunContext,
                       frame_every)
@@ -111,14 +111,7 @@ class _Session:
             self.flush()
         except Exception:  # noqa: BLE001 - the failure being reported matters more
             pass
-        if self.driver is not None:
-            self.driver.abort()
-        else:
-            for w in self.observers:
-                try:
-                    w.abort()
-                except Exception:  # noqa: BLE001 - the failure being reported matters more
-                    pass
+        abort_writers(self.driver.writers if self.driver is not None else self.observers)
 
 
 def _execute(session: _Session, prepare_fn, fresh: bool) -> Path:

@@ -35,6 +35,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / "benchmarks" / "convergence"))
+from summarize import _fmt as fmt_mean_se, _load_json  # noqa: E402  (the convergence study's helpers)
 
 #: the paper's drive: Gamma = A omega^2 / g = 0.130 +- 0.005 at f = 1.339 Hz
 FREQUENCY, GRAVITY = 1.339, 9.81
@@ -72,10 +73,7 @@ def _exe() -> str:
 
 
 def _manifest(folder: Path) -> dict:
-    try:
-        return json.loads((folder / "manifest.json").read_text())
-    except (OSError, ValueError):
-        return {}
+    return _load_json(folder / "manifest.json") or {}
 
 
 def _launch(cmd: list[str], folder: Path, stop_at: float | None) -> int:
@@ -163,12 +161,8 @@ def mixing_time(folder: Path, target: float = 0.9) -> list[dict]:
 
 
 def _fmt(ms, digits=2) -> str:
-    if ms is None:
-        return "–"
-    m, s = ms
-    if not math.isfinite(m):
-        return "–"
-    return f"{m:.{digits}g} ± {s:.1g}" if math.isfinite(s) else f"{m:.{digits}g}"
+    """mean ± se (summarize's format), "–" where the value is missing."""
+    return fmt_mean_se(ms if ms is not None else (math.nan, math.nan), digits)
 
 
 def cmd_table(args) -> None:
