@@ -3,8 +3,11 @@ the light spheres leave as in the paper's Fig. 3, and how many dark spheres stay
 
 Per option, two batched sweeps (``taichi-seg sweep``, each resumable):
 
-1. ``stage1``: a coarse Gamma grid, 2 seeds x 300 s, to locate the light match;
-2. ``stage2``: three Gamma values around the stage-1 match (half the stage-1 spacing apart),
+1. ``stage1``: a coarse Gamma grid, 2 seeds x 300 s, to locate the light match. A best match on
+   the grid's edge is not a bracketed one: the screen then goes on past that edge, three more
+   points at the same spacing (``stage1-up1``, ``stage1-down1``, ...; at most :data:`MAX_EXTENSIONS`
+   times, within :data:`GAMMA_RANGE`) until the best point has a neighbour on both sides;
+2. ``stage2``: three Gamma values around the screen's match (half the screen's spacing apart),
    4 seeds x 600 s, the paper's length.
 
 The match is measured on the light curve itself: misfit(Gamma) = RMS over t = 60, 120, ..., T of
@@ -50,6 +53,8 @@ OPTIONS = {
     "foot0.15": (["hill.foot=0.15"], "0.14:0.17:4"),
 }
 STAGES = {"stage1": (2, 300.0), "stage2": (4, 600.0)}
+#: how many times a screen goes on past an edge, and the Gamma it never leaves
+MAX_EXTENSIONS, GAMMA_RANGE = 3, (0.10, 0.30)
 
 
 def paper_light(t) -> np.ndarray:
@@ -113,9 +118,35 @@ def gamma_star(pts: list[dict]) -> float:
     return float(g[i])
 
 
-def stage2_grid(stage1: list[dict]) -> str:
+def _step(stage1: list[dict]) -> float:
     g = np.array([p["gamma"] for p in stage1])
-    step = float(np.min(np.diff(g))) if len(g) > 1 else 0.004
+    return float(np.min(np.diff(g))) if len(g) > 1 else 0.004
+
+
+def screen(folder: Path) -> list[dict]:
+    """The screen's points: stage1 and every extension of it (stage1-up1, stage1-down1, ...)."""
+    pts = []
+    for d in sorted(folder.glob("stage1*")):
+        if d.is_dir():
+            pts += points(d)
+    return sorted(pts, key=lambda r: r["gamma"])
+
+
+def extension(stage1: list[dict]) -> tuple[str, str] | None:
+    """(direction, grid) of the next three screen points past the edge the best match sits on,
+    or None when the best point has a neighbour on both sides (or the edge is GAMMA_RANGE's)."""
+    g = np.array([p["gamma"] for p in stage1])
+    i = int(np.argmin([misfit(p) for p in stage1]))
+    step = _step(stage1)
+    if i == len(g) - 1 and g[-1] + step <= GAMMA_RANGE[1] + 1e-9:
+        return "up", ",".join(f"{g[-1] + k * step:.5f}" for k in (1, 2, 3))
+    if i == 0 and g[0] - step >= GAMMA_RANGE[0] - 1e-9:
+        return "down", ",".join(f"{g[0] - k * step:.5f}" for k in (3, 2, 1))
+    return None
+
+
+def stage2_grid(stage1: list[dict]) -> str:
+    step = _step(stage1)
     gs = gamma_star(stage1)
     h = round(step / 2, 5)
     return f"{gs - h:.5f},{gs:.5f},{gs + h:.5f}"
@@ -128,12 +159,26 @@ def cmd_run(args) -> None:
     names = args.only.split(",") if args.only else list(OPTIONS)
     for name in names:
         sets, grid = OPTIONS[name]
-        s1 = out / name / "stage1"
-        if _sweep(s1, sets, grid, *STAGES["stage1"], log) != 0:
+        if _sweep(out / name / "stage1", sets, grid, *STAGES["stage1"], log) != 0:
             continue
         grid2 = out / name / "stage2-grid.txt"
+        failed = False
+        for k in range(1, MAX_EXTENSIONS + 1):
+            if grid2.exists():
+                break
+            ext = extension(screen(out / name))
+            if ext is None:
+                break
+            where, g = ext
+            print(f"{name}: the screen's best match is on its {'upper' if where == 'up' else 'lower'} edge; "
+                  f"three more points {g}", flush=True)
+            if _sweep(out / name / f"stage1-{where}{k}", sets, g, *STAGES["stage1"], log) != 0:
+                failed = True
+                break
+        if failed:
+            continue
         if not grid2.exists():
-            grid2.write_text(stage2_grid(points(s1)) + "\n")
+            grid2.write_text(stage2_grid(screen(out / name)) + "\n")
         _sweep(out / name / "stage2", sets, grid2.read_text().strip(), *STAGES["stage2"], log)
 
 
@@ -172,15 +217,39 @@ def option_result(folder: Path) -> dict | None:
     near = min(rows, key=lambda r: abs(r["gamma"] - gs))
     at = {k: _interp(gs, g, np.array([r[k] if r[k] is not None else np.nan for r in rows], float))
           for k in ("dark_600", "light_120", "light_300", "light_600", "b", "sep_max", "kappa")}
-    wall = 0.0
+    climb, mu_ratio = _ratios(OPTIONS[folder.name][0]) if folder.name in OPTIONS else (math.nan, math.nan)
+    return {"gamma_star": gs, "at_gamma_star": at, "nearest": near, "points": rows, "wall_s": wall_seconds(folder),
+            "any_matched": any(r["matched"] for r in rows), "climb_ratio": climb, "mu_r_ratio": mu_ratio}
+
+
+def wall_seconds(folder: Path) -> float:
+    """An option's wall time: per sweep folder, runs.log's seconds for it or, where larger (a driver
+    stopped before it logged), the sum of its batches' own wall times (the points' batch_wall_seconds)."""
+    logged: dict[str, float] = {}
     log = folder.parent / "runs.log"
     if log.exists():
         for line in log.read_text().splitlines():
             e = json.loads(line)
-            if Path(e["folder"]).parent.name == folder.name:
-                wall += e["wall_s"]
-    return {"gamma_star": gs, "at_gamma_star": at, "nearest": near, "points": rows, "wall_s": wall,
-            "any_matched": any(r["matched"] for r in rows)}
+            stage = Path(e["folder"])
+            if stage.parent.name == folder.name:
+                logged[stage.name] = logged.get(stage.name, 0.0) + e["wall_s"]
+    total = 0.0
+    for d in sorted(folder.glob("stage*")):
+        if not d.is_dir():
+            continue
+        batches = {json.loads(f.read_text()).get("batch_wall_seconds") for f in (d / "points").glob("*.json")}
+        total += max(logged.get(d.name, 0.0), sum(w for w in batches if w))
+    return total
+
+
+def _ratios(sets: list[str]) -> tuple[float, float]:
+    """(climb ratio a_d / a_l, mu_r,d / mu_r,l) of C2 with an option's overrides (MODEL.md section 13)."""
+    from taichi_seg.analysis.anatomy import climb_ratio
+    from taichi_seg.params import parse_overrides
+    from taichi_seg.scenarios import resolve
+
+    params = resolve("c2", overrides=parse_overrides(sets)).params()
+    return climb_ratio(params), params.species[1].mu_r / params.species[0].mu_r
 
 
 def _f(v, fmt="{:.3g}") -> str:
@@ -210,11 +279,25 @@ def cmd_table(args) -> None:
             f"**{_f(a['dark_600'], '{:.2f}')}** | {n['gamma']:.4f}, {_f(n['b'])}, {n['dark_600']:.2f} ± "
             f"{n['dark_600_std']:.2f}, {n['sep_max']:.2f} ({n['sep_max_t']:.0f} s), {kap}, "
             f"{'yes' if n['matched'] else 'no'} | {r['wall_s'] / 60:.0f} |")
-    lines += ["", "Stage 1 (the screen: 2 seeds x 300 s; seed means):", "",
+    lines += ["", "Escape anatomy at the stage-2 point nearest Gamma* (4 seeds; MODEL.md section 13): attempt "
+              "rate f, crossing probability per attempt P, reach-tail length lambda, per species (light / dark); "
+              "kappa = ln P_d / ln P_l beside the climb ratio a_d / a_l it is expected at for thermal escape "
+              "and the mu_r ratio (its value for paths that wander; the paper's outcome needs ~1.6-2.0):", "",
+              "| option | Gamma | f light / dark [1/s] | P light / dark | lambda light / dark [d] | "
+              "kappa [16-84 %] | climb ratio | mu_r ratio | regime |", "|---" * 9 + "|"]
+    for name, r in summary.items():
+        n = r["nearest"]
+        lines.append(
+            f"| {name} | {n['gamma']:.4f} | {_f(n['f_light'], '{:.2f}')} / {_f(n['f_dark'], '{:.2f}')} | "
+            f"{_f(n['P_light'], '{:.2e}')} / {_f(n['P_dark'], '{:.2e}')} | "
+            f"{_f(n['lambda_light_d'], '{:.1f}')} / {_f(n['lambda_dark_d'], '{:.1f}')} | "
+            f"{_f(n['kappa'], '{:.2f}')} [{_f(n['kappa_low'], '{:.2f}')}-{_f(n['kappa_high'], '{:.2f}')}] | "
+            f"{_f(r['climb_ratio'], '{:.2f}')} | {_f(r['mu_r_ratio'], '{:.2f}')} | {n['regime'] or '–'} |")
+    lines += ["", "Stage 1 (the screen, with any extension past its edge: 2 seeds x 300 s; seed means):", "",
               "| option | Gamma | light left 120 s | light left 300 s | dark left 120 s | dark left 300 s | "
               "fitted b [1/s] | light misfit | kappa [16-84 %] |", "|---" * 9 + "|"]
     for name in OPTIONS:
-        for p in points(out / name / "stage1") if (out / name / "stage1").is_dir() else []:
+        for p in screen(out / name) if (out / name).is_dir() else []:
             cells = [f"{np.nanmean(_at(p, sp, t)):.2f}" for sp in ("light", "dark") for t in (120.0, 300.0)]
             lines.append(f"| {name} | {p['gamma']:.4f} | " + " | ".join(cells)
                          + f" | {_f(p['row'].get('b'))} | {misfit(p):.3f} | {_f(p['row'].get('kappa'), '{:.2f}')} "
