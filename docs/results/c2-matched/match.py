@@ -45,7 +45,8 @@ OPTIONS = {
     "ew0.5": (["contact.wall_restitution=0.5"], "0.14:0.20:7"),
     "vf": (["contact.vertical_friction=true"], "0.136:0.156:6"),  # MODEL.md 4.3 (issue 22)
     "mur-ends": (["species.smooth.mu_r=0.0016", "species.rough.mu_r=0.0048"], "0.136:0.166:6"),
-    "e0.5+ew0.5": (["contact.restitution=0.5", "contact.wall_restitution=0.5"], "0.14:0.20:7"),
+    # e_w = 0.5 alone matched at 0.180; sphere restitution 0.5 on top cools the layer further
+    "e0.5+ew0.5": (["contact.restitution=0.5", "contact.wall_restitution=0.5"], "0.16:0.22:7"),
     "ew0.7": (["contact.wall_restitution=0.7"], "0.14:0.18:5"),
     "foot0.30": (["hill.foot=0.30"], "0.14:0.18:5"),
     "e0.5": (["contact.restitution=0.5", "contact.wall_restitution=0.9"], "0.14:0.18:5"),
