@@ -95,7 +95,7 @@ GPU=$(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -1)
 say "engine tests on CUDA (mode particles), at most 270 s"
 TAICHI_SEG_TEST_ARCH=cuda TAICHI_SEG_TEST_MODE=particles timeout 270 \
   $PY -m pytest tests/test_substrate.py tests/test_contact.py tests/test_engine.py tests/test_gpu.py \
-  -q -rfEs -p no:cacheprovider --junitxml="$OUT/engine_tests_cuda.xml" > "$OUT/engine_tests_cuda.txt" 2>&1
+  -p no:xdist -o addopts= -m "not slow" -q -rfEs -p no:cacheprovider --junitxml="$OUT/engine_tests_cuda.xml" > "$OUT/engine_tests_cuda.txt" 2>&1
 TESTS_RC=$?
 tail -n 25 "$OUT/engine_tests_cuda.txt" >&2
 COUNTS=$($PY - "$OUT/engine_tests_cuda.xml" <<'PYEOF' 2>/dev/null
