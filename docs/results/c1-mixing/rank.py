@@ -10,7 +10,7 @@ seeds, numerics and snapshot times: docs/results/paper), so it costs nothing her
 Observables (benchmarks/convergence/summarize.py ``c1_point``, the convergence study's estimators,
 two-point between snapshots, mean ± se over the 2 seeds): the growth rate of the relative MSD
 (both species, each replica's mean shift removed, counted from t = 0, as in the convergence study) [d^2/s], the
-mixing-index slope [1/s], the bond decay time [s], per window 30-60, 60-120, 120-360 s; the mixing
+mixing-index slope [1/s], the bond decay time [s], per window 30-60, 60-120, 120-240, 120-360 s; the mixing
 index at each snapshot; the cycle-averaged KE over 30-60 s [m g d].
 
 Runs are planned to 360 s and may be stopped part-way (``--stop-at T``: Ctrl-C once the run has
@@ -64,7 +64,8 @@ OTHERS = {"base": "the paper's C1 on an ideal plate (the gallery's 960 s run)",
           "disordered": "a disordered start (scenario c1-disordered: random packing, same counts)"}
 SEEDS, SECONDS = 2, 360.0
 SNAPSHOT_TIMES = "30,60,120,180,240,300,360"
-WINDOWS = ((30.0, 60.0), (60.0, 120.0), (120.0, 360.0))
+#: 120-240 s: the later window of a run stopped part-way (every option is planned to 360 s)
+WINDOWS = ((30.0, 60.0), (60.0, 120.0), (120.0, 240.0), (120.0, 360.0))
 TIMES = (60.0, 120.0, 180.0, 240.0, 300.0, 360.0)
 
 
@@ -202,7 +203,7 @@ def cmd_table(args) -> None:
     head = ["option", "reached [s]"]
     for a, b in WINDOWS:
         head += [f"MSD rate {a:g}-{b:g} s [d²/s]", f"mixing slope {a:g}-{b:g} s [1/s]"]
-    head += ["MSD rate vs base (30-60 / 60-120)", "KE 30-60 s [m g d]", "mixing index at 60 / 120 / 360 s", "wall [min]"]
+    head += ["MSD rate vs base (30-60 / 60-120)", "KE 30-60 s [m g d]", "mixing index at 60 / 120 / 240 / 360 s", "wall [min]"]
     lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for n in order:
         v = rows[n]
@@ -213,7 +214,7 @@ def cmd_table(args) -> None:
         r = v["rel_msd_30_120"]
         cells.append(" / ".join("–" if not math.isfinite(x) else f"{x:+.0%}" for x in r))
         cells.append(_fmt(v.get("ke_cycle"), 3))
-        cells.append(" / ".join(f"{v['mixing_at'][t]:.3f}" if t in v["mixing_at"] else "–" for t in ("60", "120", "360")))
+        cells.append(" / ".join(f"{v['mixing_at'][t]:.3f}" if t in v["mixing_at"] else "–" for t in ("60", "120", "240", "360")))
         cells.append("–" if not v["wall_s"] else f"{v['wall_s'] / 60:.0f}")
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "The base's mixing time (mixing index 0.9), extrapolated from its 960 s (`mixing_time`):", "",
@@ -242,7 +243,7 @@ def _figure(rows: dict, order: list, res: Path) -> None:
             for i, n in enumerate(order):
                 v = rows[n].get(f"{key}_{w}")
                 if v and math.isfinite(v[0]):
-                    xs.append(i + 0.25 * (k - 1))
+                    xs.append(i + 0.18 * (k - 1.5))
                     ys.append(v[0])
                     es.append(v[1] if math.isfinite(v[1]) else 0.0)
             ax.errorbar(xs, ys, yerr=es, fmt="o", ms=4, capsize=2, label=f"{a:g}-{b:g} s")
