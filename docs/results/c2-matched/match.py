@@ -146,6 +146,30 @@ def extension(stage1: list[dict]) -> tuple[str, str] | None:
     return None
 
 
+def extension_folder(option: Path, where: str) -> Path | None:
+    """The next extension's folder past the ``where`` ("up" / "down") edge, numbered after the
+    extensions in ``option`` that finished points (so a rerun continues them, and one stopped before
+    its batch finished runs again under its own name, with the same grid: the screen it extends
+    has not changed), or None once MAX_EXTENSIONS ran."""
+    done = [d for d in option.glob("stage1-*") if d.is_dir() and any((d / "points").glob("*.json"))]
+    return option / f"stage1-{where}{len(done) + 1}" if len(done) < MAX_EXTENSIONS else None
+
+
+def _extend_screen(option: Path, sets: list[str], log: Path) -> bool:
+    """Run the screen's extensions until its best match is bracketed (or MAX_EXTENSIONS ran);
+    False when a sweep failed."""
+    while (ext := extension(screen(option))) is not None:
+        where, grid = ext
+        folder = extension_folder(option, where)
+        if folder is None:
+            break
+        print(f"{option.name}: the screen's best match is on its {'upper' if where == 'up' else 'lower'} edge; "
+              f"three more points {grid}", flush=True)
+        if _sweep(folder, sets, grid, *STAGES["stage1"], log) != 0:
+            return False
+    return True
+
+
 def stage2_grid(stage1: list[dict]) -> str:
     step = _step(stage1)
     gs = gamma_star(stage1)
@@ -163,20 +187,7 @@ def cmd_run(args) -> None:
         if _sweep(out / name / "stage1", sets, grid, *STAGES["stage1"], log) != 0:
             continue
         grid2 = out / name / "stage2-grid.txt"
-        failed = False
-        for k in range(1, MAX_EXTENSIONS + 1):
-            if grid2.exists():
-                break
-            ext = extension(screen(out / name))
-            if ext is None:
-                break
-            where, g = ext
-            print(f"{name}: the screen's best match is on its {'upper' if where == 'up' else 'lower'} edge; "
-                  f"three more points {g}", flush=True)
-            if _sweep(out / name / f"stage1-{where}{k}", sets, g, *STAGES["stage1"], log) != 0:
-                failed = True
-                break
-        if failed:
+        if not grid2.exists() and not _extend_screen(out / name, sets, log):
             continue
         if not grid2.exists():
             grid2.write_text(stage2_grid(screen(out / name)) + "\n")

@@ -1,0 +1,57 @@
+"""The study scripts under docs/results: the parts that decide which runs a study makes.
+
+docs/results/c2-matched/match.py (issue 21, MODEL.md section 13's matched-light comparison): a
+screen whose best light match sits on its Gamma grid's edge goes on past that edge, and a rerun
+continues the extensions it already made instead of naming a new one after its loop counter.
+"""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _match():
+    spec = importlib.util.spec_from_file_location("match", ROOT / "docs" / "results" / "c2-matched" / "match.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _points(gammas, rate_per_gamma):
+    """Screen points whose light fraction decays at rate_per_gamma * (Gamma - 0.10) per second."""
+    t = np.arange(0.0, 301.0, 5.0)
+    pts = []
+    for g in gammas:
+        f = np.exp(-rate_per_gamma * (g - 0.10) * t)[None, :].repeat(2, 0)
+        pts.append({"gamma": g, "time": t, "light": f, "dark": f})
+    return pts
+
+
+def test_a_best_match_on_an_edge_extends_the_screen_past_that_edge():
+    m = _match()
+    grid = [0.14, 0.15, 0.16, 0.17]
+    assert m.extension(_points(grid, 0.02)) == ("up", "0.18000,0.19000,0.20000")  # light too slow everywhere
+    assert m.extension(_points(grid, 1.0)) == ("down", "0.11000,0.12000,0.13000")  # light too fast everywhere
+    inner = _points([0.12, 0.14, 0.16, 0.18, 0.20], 0.08)  # light misfit least at 0.18, inside the grid
+    assert int(np.argmin([m.misfit(p) for p in inner])) == 3
+    assert m.extension(inner) is None
+    assert m.extension(_points([0.28, 0.29, 0.30], 0.001)) is None  # GAMMA_RANGE's edge: no further
+
+
+def test_extensions_are_numbered_after_the_finished_ones(tmp_path):
+    m = _match()
+    option = tmp_path / "opt"
+    (option / "stage1" / "points").mkdir(parents=True)
+    assert m.extension_folder(option, "up") == option / "stage1-up1"
+    (option / "stage1-up1" / "points").mkdir(parents=True)  # started, no finished point: run it again
+    assert m.extension_folder(option, "up") == option / "stage1-up1"
+    (option / "stage1-up1" / "points" / "a.json").write_text(json.dumps({}))
+    assert m.extension_folder(option, "up") == option / "stage1-up2"
+    for k in (2, 3):
+        (option / f"stage1-up{k}" / "points").mkdir(parents=True)
+        (option / f"stage1-up{k}" / "points" / "a.json").write_text("{}")
+    assert m.extension_folder(option, "up") is None  # MAX_EXTENSIONS reached
