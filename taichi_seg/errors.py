@@ -1,10 +1,21 @@
 """Exceptions of taichi-seg. The CLI turns each into one clear line and a non-zero exit."""
 
 import signal
+from typing import Sequence
 
 
 class TaichiSegError(Exception):
-    """Base class of the errors this package raises on purpose."""
+    """Base class of the errors this package raises on purpose.
+
+    Attributes:
+        arguments: the library arguments its message quotes, each as ```name``` (in backticks)
+            anywhere in it (```out```, ```only```), so a front end can put its own option's name
+            in each place (``taichi_seg.cli.flags``); empty when it quotes none.
+    """
+
+    def __init__(self, *args, arguments: Sequence[str] = ()):
+        super().__init__(*args)
+        self.arguments = tuple(arguments)
 
 
 class ConfigError(TaichiSegError, ValueError):
@@ -19,8 +30,9 @@ class ConfigError(TaichiSegError, ValueError):
             which a front end words as its own option (``pass --force``).
     """
 
-    def __init__(self, *args, argument: str | None = None, lifted_by: str | None = None):
-        super().__init__(*args)
+    def __init__(self, *args, argument: str | None = None, lifted_by: str | None = None,
+                 arguments: Sequence[str] = ()):
+        super().__init__(*args, arguments=arguments)
         self.argument = argument
         self.lifted_by = lifted_by
 

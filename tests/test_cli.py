@@ -271,3 +271,53 @@ def test_run_options_errors_name_the_flag_in_the_cli_and_the_argument_in_the_lib
     from taichi_seg.cli.flags import in_flags
 
     assert in_flags(exc.value).startswith("--threads must be a positive integer")
+
+
+def _library_errors(tmp_path):
+    """(call, the command's flag table, what the CLI says) for library errors that quote arguments
+    mid-sentence (TaichiSegError.arguments), or start with one (ConfigError.argument)."""
+    from taichi_seg.render.movie import render_run
+    from taichi_seg.sweep.calibrate import check_search
+    from taichi_seg.sweep.core import SweepSpec, plan_sweep
+    from taichi_seg.sweep.executors import LocalExecutor, make_executor
+    from taichi_seg.sweep.folder import read_manifest
+    from taichi_seg.sweep.grid import parse_axis
+
+    gamma = (parse_axis("drive.gamma=0.12,0.14"),)
+    sweep = {"axes": "--grid", "kind": "--executor"}
+    (tmp_path / "sweep.json").write_text("[1, 2]")
+    return [
+        (lambda: plan_sweep(SweepSpec("c2", axes=gamma, seeds=1, seconds=0.1, overrides={"drive.amplitude": 0.02})),
+         sweep, "drive.amplitude (in --set) and drive.gamma (in --grid) both set drive.amplitude"),
+        (lambda: plan_sweep(SweepSpec("c2", axes=(parse_axis("drive.amplitude=nan,0.02"),), seeds=1, seconds=0.1)),
+         sweep, "--grid: drive.amplitude = nan is not a finite number"),
+        (lambda: plan_sweep(SweepSpec("c2", axes=gamma, seeds=0)), sweep, "--seeds must be >= 1 (got 0)"),
+        (lambda: make_executor("local", 2, "tcp://host:8786"), sweep,
+         "--scheduler goes with the dask executor (--executor dask)"),
+        (lambda: LocalExecutor(0), sweep, "--workers must be >= 1 (got 0)"),
+        (lambda: check_search("c2", {"species.smooth.mu_r": (3e-3, 1e-3)}, {}, {}),
+         {"box": "--range", "fixed": "--fix"}, "--range: species.smooth.mu_r = 0.003:0.001 is reversed"),
+        (lambda: check_search("c2", {"species.smooth.mu_r": (3e-3, 3e-3)}, {}, {}),
+         {"box": "--range", "fixed": "--fix"}, "is empty (lo = hi); give it in --fix: species.smooth.mu_r=0.003"),
+        (lambda: read_manifest(tmp_path / "sweep.json"), {}, "not a taichi-seg sweep manifest; move it aside or "
+                                                            "use another --out"),
+        (lambda: render_run(tmp_path / "no-run", fps=0.0), {}, "--fps must be a positive number"),
+    ]
+
+
+def test_library_errors_quote_arguments_and_the_cli_names_its_flags(tmp_path):
+    """docs/CONTRACT.md *Parameters*: a library error names the argument (first word, or quoted as
+    `name` anywhere), never a flag; the command line puts its option in each place."""
+    import pytest
+
+    from taichi_seg.cli.flags import in_flags
+    from taichi_seg.errors import TaichiSegError
+
+    for call, table, cli_words in _library_errors(tmp_path):
+        with pytest.raises(TaichiSegError) as exc:
+            call()
+        library = str(exc.value)
+        assert "--" not in library, library  # the library's words: arguments, not flags
+        assert all(f"`{name}`" in library for name in exc.value.arguments), library
+        assert exc.value.arguments or getattr(exc.value, "argument", None), library
+        assert cli_words in in_flags(exc.value, {"overrides": "--set", **table}), (library, cli_words)

@@ -184,9 +184,12 @@ def test_only_runs_the_rows_named_and_a_later_call_adds_the_rest(tmp_path):
 
 
 def test_only_with_an_unknown_row_is_one_line(tmp_path):
-    with pytest.raises(TaichiSegError, match=r"--only: unknown row c3 \(choose from c1, c2, "):
+    from taichi_seg.cli.flags import lift_in_flags
+
+    with pytest.raises(TaichiSegError, match=r"^`only`: unknown row c3 \(choose from c1, c2, ") as exc:
         reproduce(tmp_path / "rep", size="tiny", runner=fake_runner(True), speed=SPEED, log=lambda m: None,
                   only=["c3"])
+    assert lift_in_flags(exc.value).startswith("--only: unknown row c3")  # the command line's words
 
 
 def test_the_estimate_counts_only_the_rows_that_run(tmp_path):

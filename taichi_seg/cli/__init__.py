@@ -30,7 +30,7 @@ import sys
 from typing import Sequence
 
 from .. import signals
-from ..errors import ConfigError, TaichiSegError
+from ..errors import TaichiSegError
 from . import analysis, demo, interop, render, runs, sweep
 from .flags import lift_in_flags
 
@@ -104,9 +104,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (TaichiSegError, OSError) as exc:
         if args.debug:
             raise
-        # a soft limit says "pass force=True": every command words it as its flag (the decorated
-        # ones, cli_flags, already have)
-        message = lift_in_flags(exc) if isinstance(exc, ConfigError) else str(exc)
+        # a soft limit says "pass force=True" and an error may quote `out`: every command words
+        # them as its flags (the decorated ones, cli_flags, already have)
+        message = lift_in_flags(exc) if isinstance(exc, TaichiSegError) else str(exc)
         print(f"taichi-seg: error: {message}", file=sys.stderr)
         return 2
     except Exception as exc:  # an internal error: still one line unless --debug

@@ -44,7 +44,7 @@ def _add_execution(p) -> None:
     p.add_argument("--profile", choices=tuple(PROFILES), help=PROFILE_HELP + " (none: the configs')")
 
 
-@cli_flags(axis="--grid", axes="--grid")
+@cli_flags(axis="--grid", axes="--grid", kind="--executor")
 def cmd_sweep(args) -> int:
     from ..sweep.core import SweepSpec, run_sweep
     from ..sweep.grid import parse_axis
@@ -94,13 +94,13 @@ def _choices(items) -> dict:
     return out
 
 
-@cli_flags(overrides="--fix")
+@cli_flags(overrides="--fix", fixed="--fix", box="--range", kind="--executor")
 def cmd_calibrate(args) -> int:
     from ..sweep.calibrate import DEFAULT_BOX, DEFAULT_CHOICES, calibrate
     from ..sweep.grid import check_keys
 
     ranges, picks, fixed = _ranges(args.range), _choices(args.choices), parse_overrides(args.fix, "--fix")
-    check_keys([("--fix", k) for k in fixed] + [("--range", k) for k in ranges] + [("--choices", k) for k in picks])
+    check_keys([("`fixed`", k) for k in fixed] + [("`box`", k) for k in ranges] + [("`choices`", k) for k in picks])
     # a key the user searches in one way replaces the default search of it in the other
     box = {k: v for k, v in DEFAULT_BOX.items() if k not in picks}
     box.update(ranges)

@@ -285,8 +285,8 @@ def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int
     if stride < 1:
         raise TaichiSegError(f"stride must be >= 1 (got {stride})")
     if fps is not None and not (fps > 0 and math.isfinite(fps)):
-        raise TaichiSegError(f"--fps must be a positive number of frames per second (got {fps:g}); leave it "
-                             f"out for real time")
+        raise TaichiSegError(f"`fps` must be a positive number of frames per second (got {fps:g}); leave it "
+                             f"out for real time", arguments=("fps",))
     params, replica_params, arrays = load_run(run_dir)
     n_replicas = arrays["position"].shape[1]
     if not 0 <= replica < n_replicas:

@@ -208,23 +208,24 @@ def _core_seconds(folder: Path) -> float:
     return total
 
 
-def _where(key: str, table: Mapping, default: Mapping, option: str) -> str:
-    return f"the default {option}" if key in default and table[key] == default[key] else option
+def _where(key: str, table: Mapping, default: Mapping, argument: str) -> str:
+    """Where the search got ``key``: ```box```, or ``the default `box``` when it is the default's."""
+    return f"the default `{argument}`" if key in default and table[key] == default[key] else f"`{argument}`"
 
 
 def check_search(scenario: str, box: Mapping[str, tuple], choices: Mapping[str, tuple],
                  fixed: Mapping[str, Any]) -> None:
     """Every key of the search once, none beside a key that overrides it, every range a finite
-    lo < hi, and every end of a range and every choice a value ``--set`` accepts (ConfigError,
-    one line, before anything runs)."""
+    lo < hi, and every end of a range and every choice a value an override accepts (ConfigError,
+    one line, before anything runs; it quotes ```box```, ```choices``` or ```fixed```)."""
     from ..scenarios import resolve
 
-    where = {k: _where(k, box, DEFAULT_BOX, "--range") for k in box}
-    where.update({k: _where(k, choices, DEFAULT_CHOICES, "--choices") for k in choices})
-    check_keys([("--fix", k) for k in fixed] + [(where[k], k) for k in box] + [(where[k], k) for k in choices])
+    where = {k: _where(k, box, DEFAULT_BOX, "box") for k in box}
+    where.update({k: _where(k, choices, DEFAULT_CHOICES, "choices") for k in choices})
+    check_keys([("`fixed`", k) for k in fixed] + [(where[k], k) for k in box] + [(where[k], k) for k in choices])
     plain = resolve(scenario, replicas=1).params()
     for k, v in fixed.items():
-        check_value(k, v, plain, "--fix")
+        check_value(k, v, plain, "`fixed`")
     base = resolve(scenario, replicas=1, overrides={k: v for k, v in fixed.items() if k != GAMMA_KEY}).params()
     if GAMMA_KEY in fixed:
         base = base.with_overrides(resolve_point({GAMMA_KEY: fixed[GAMMA_KEY]}, base))
@@ -232,17 +233,20 @@ def check_search(scenario: str, box: Mapping[str, tuple], choices: Mapping[str, 
         try:
             lo, hi = (float(x) for x in rng)
         except (TypeError, ValueError):
-            raise ConfigError(f"{where[k]}: {k} must be a range lo:hi of two numbers (got {rng!r})") from None
+            raise ConfigError(f"{where[k]}: {k} must be a range lo:hi of two numbers (got {rng!r})",
+                              arguments=("box",)) from None
         if not (math.isfinite(lo) and math.isfinite(hi)):
-            raise ConfigError(f"{where[k]}: {k} = {lo!r}:{hi!r} is not a range of finite numbers")
+            raise ConfigError(f"{where[k]}: {k} = {lo!r}:{hi!r} is not a range of finite numbers", arguments=("box",))
         if not lo < hi:
-            why = "reversed (lo > hi); give it as lo:hi" if lo > hi else f"empty (lo = hi); use --fix {k}={lo!r}"
-            raise ConfigError(f"{where[k]}: {k} = {lo!r}:{hi!r} is {why}")
+            why = ("reversed (lo > hi); give it as lo:hi" if lo > hi
+                   else f"empty (lo = hi); give it in `fixed`: {k}={lo!r}")
+            raise ConfigError(f"{where[k]}: {k} = {lo!r}:{hi!r} is {why}",
+                              arguments=("box",) if lo > hi else ("box", "fixed"))
         for v in (lo, hi):
             check_value(k, v, base, where[k])
     for k, opts in choices.items():
         if not opts:
-            raise ConfigError(f"{where[k]}: {k} has no values")
+            raise ConfigError(f"{where[k]}: {k} has no values", arguments=("choices",))
         for v in opts:
             check_value(k, v, base, where[k])
 

@@ -95,19 +95,20 @@ def plan_sweep(spec: SweepSpec) -> Plan:
     from ..scenarios import resolve
 
     if spec.seeds < 1:
-        raise ConfigError(f"--seeds must be >= 1 (got {spec.seeds})")
+        raise ConfigError(f"seeds must be >= 1 (got {spec.seeds})", argument="seeds")
     runtime.check_arch(spec.arch)  # "tpu", or CUDA without a GPU: one line before any folder
     n_grid = math.prod(len(a.values) for a in spec.axes) if spec.axes else 1
     if not spec.force and n_grid + len(spec.points) > limits.MAX_SWEEP_POINTS:
         raise ConfigError(f"the sweep has {n_grid + len(spec.points):.3g} points, past the limit of "
-                          f"{limits.MAX_SWEEP_POINTS}; pass --force to run it anyway (taichi_seg/limits.py)")
+                          f"{limits.MAX_SWEEP_POINTS}; pass force=True to run it anyway (taichi_seg/limits.py)",
+                          lifted_by="force")
     def base_params(overrides):
         return resolve(spec.scenario, seconds=spec.seconds, replicas=1, seed=spec.seed, overrides=overrides,
                        n_smooth=spec.n_smooth, n_rough=spec.n_rough, sample_every=spec.sample_every,
                        equilibration=spec.equilibration, snapshot_times=[], force=spec.force).params()
 
     # every key once, none beside a key that overrides it (drive.gamma sets drive.amplitude)
-    check_keys([("--set", k) for k in spec.overrides] + [("--grid", a.key) for a in spec.axes])
+    check_keys([("`overrides`", k) for k in spec.overrides] + [("`axes`", a.key) for a in spec.axes])
     fixed = dict(spec.overrides)
     if GAMMA_KEY in fixed:  # --set drive.gamma=G: the amplitude that gives G at the fixed frequency
         if any(a.key == "drive.frequency" for a in spec.axes):
@@ -117,7 +118,7 @@ def plan_sweep(spec: SweepSpec) -> Plan:
     base = base_params(fixed)
     for a in spec.axes:  # each value as --set checks it, before any point is built
         for v in a.values:
-            check_value(a.key, v, base, "--grid")
+            check_value(a.key, v, base, "`axes`")
     values = expand(spec.axes) if spec.axes else []
     values += [dict(p) for p in spec.points]
     if not values:
@@ -170,7 +171,7 @@ def _open_folder(out: Path, plan: Plan, executor_info: dict, command) -> SweepFo
         if old["run_settings"] != settings:
             diff = [k for k in settings if old["run_settings"].get(k) != settings[k]]
             raise TaichiSegError(f"{folder.path} holds a sweep with other settings ({', '.join(diff)}); "
-                                 f"use another --out")
+                                 f"use another `out`", arguments=("out",))
         manifest = old
     else:
         folder.path.mkdir(parents=True, exist_ok=True)

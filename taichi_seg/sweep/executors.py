@@ -23,7 +23,7 @@ import time
 import uuid
 from typing import Callable, Iterator, Sequence
 
-from ..errors import TaichiSegError
+from ..errors import ConfigError, TaichiSegError
 
 
 class LocalExecutor:
@@ -33,7 +33,7 @@ class LocalExecutor:
 
     def __init__(self, workers: int = 2):
         if workers < 1:
-            raise TaichiSegError(f"--workers must be >= 1 (got {workers})")
+            raise ConfigError(f"workers must be >= 1 (got {workers})", argument="workers")
         self.workers = int(workers)
 
     def map(self, fn: Callable[[dict], dict], tasks: Sequence[dict]) -> Iterator[tuple[int, dict]]:
@@ -87,7 +87,7 @@ class DaskExecutor:
 
     def __init__(self, address: str | None = None, workers: int = 2):
         if not dask_available():
-            raise TaichiSegError("--executor dask needs dask.distributed: pip install 'taichi-seg[cluster]'")
+            raise TaichiSegError("the dask executor needs dask.distributed: pip install 'taichi-seg[cluster]'")
         self.address = address
         self.workers = int(workers)
 
@@ -121,11 +121,11 @@ def make_executor(kind: str = "local", workers: int = 2, scheduler: str | None =
     """``"local"`` -> :class:`LocalExecutor`, ``"dask"`` -> :class:`DaskExecutor`."""
     if kind == "local":
         if scheduler:
-            raise TaichiSegError("--scheduler goes with --executor dask")
+            raise ConfigError("`scheduler` goes with the dask executor (`kind` dask)", arguments=("scheduler", "kind"))
         return LocalExecutor(workers)
     if kind == "dask":
         return DaskExecutor(scheduler, workers)
-    raise TaichiSegError(f"unknown executor '{kind}' (choose from local, dask)")
+    raise ConfigError(f"unknown executor '{kind}' (choose from local, dask)")
 
 
 __all__ = ["DaskExecutor", "LocalExecutor", "dask_available", "make_executor"]

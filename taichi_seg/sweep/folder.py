@@ -25,9 +25,10 @@ def read_manifest(path: Path) -> dict:
         data = json.loads(Path(path).read_text())
     except (OSError, ValueError) as exc:
         raise TaichiSegError(f"{path}: unreadable sweep manifest ({exc}); move it aside or use another "
-                             f"--out") from None
+                             f"`out`", arguments=("out",)) from None
     if not isinstance(data, dict) or not isinstance(data.get("run_settings"), dict):
-        raise TaichiSegError(f"{path}: not a taichi-seg sweep manifest; move it aside or use another --out")
+        raise TaichiSegError(f"{path}: not a taichi-seg sweep manifest; move it aside or use another `out`",
+                             arguments=("out",))
     return data
 
 

@@ -19,6 +19,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
@@ -85,44 +86,54 @@ def parse_axis(axis: str) -> Axis:
 DERIVED_KEYS = {GAMMA_KEY: ("drive.amplitude",)}
 
 
+def _quoted(*wheres: str) -> tuple[str, ...]:
+    """The argument names quoted (```name```) in ``wheres``: what a ConfigError names as arguments."""
+    return tuple(dict.fromkeys(n for w in wheres for n in re.findall(r"`(\w+)`", w)))
+
+
 def check_keys(given: Sequence[tuple[str, str]]) -> None:
     """ConfigError for a key given twice, or a key together with a derived key that overrides it.
 
     Args:
-        given: ``(where, key)`` pairs, e.g. ``("overrides", "drive.amplitude")``,
-            ``("axes", "drive.gamma")``; ``where`` names the argument (or the caller's option) in
-            the message.
+        given: ``(where, key)`` pairs, e.g. ``("`overrides`", "drive.amplitude")``,
+            ``("`axes`", "drive.gamma")``; ``where`` says in the message where the key was given,
+            quoting the argument (```overrides```, ``"the default `box`"``), so the error's
+            :attr:`~taichi_seg.errors.TaichiSegError.arguments` let a front end name its option.
     """
     seen: dict[str, str] = {}
     for where, key in given:
         if key in seen:
             twice = f"twice in {where}" if seen[key] == where else f"twice (in {seen[key]} and in {where})"
-            raise ConfigError(f"{key} is given {twice}; give each key once")
+            raise ConfigError(f"{key} is given {twice}; give each key once", arguments=_quoted(seen[key], where))
         seen[key] = where
     for derived, targets in DERIVED_KEYS.items():
         for target in targets:
             if derived in seen and target in seen:
                 raise ConfigError(f"{target} (in {seen[target]}) and {derived} (in {seen[derived]}) both set "
                                   f"{target}: {derived} overrides it, so every point would run the same "
-                                  f"{target}; give one of the two")
+                                  f"{target}; give one of the two", arguments=_quoted(seen[target], seen[derived]))
 
 
 def check_value(key: str, value: Any, base: Params, where: str) -> None:
     """ConfigError unless ``key = value`` is a valid override of ``base``, checked as ``overrides``
     are (type, range, the other parameters), and a finite number where it is a number; ``where``
-    starts the message.
+    (quoting the argument, as :func:`check_keys`'s) starts the message.
     ``drive.gamma`` is checked as the amplitude it gives at ``base``'s frequency."""
+    quoted = _quoted(where)
     if isinstance(value, float) and not math.isfinite(value):
-        raise ConfigError(f"{where}: {key} = {value!r} is not a finite number")
+        raise ConfigError(f"{where}: {key} = {value!r} is not a finite number", arguments=quoted)
     if key == GAMMA_KEY:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where}: {key} must be a number (got {value!r})")
+            raise ConfigError(f"{where}: {key} must be a number (got {value!r})", arguments=quoted)
         try:
             base.with_overrides(resolve_point({key: value}, base), origin=where)
         except ConfigError as exc:
-            raise ConfigError(f"{exc} (from {key} = {value!r})") from None
+            raise ConfigError(f"{exc} (from {key} = {value!r})", arguments=quoted) from None
         return
-    base.with_overrides({key: value}, origin=where)
+    try:
+        base.with_overrides({key: value}, origin=where)
+    except ConfigError as exc:
+        raise ConfigError(str(exc), arguments=quoted) from None
 
 
 def point_id(overrides: Mapping[str, Any]) -> str:

@@ -285,7 +285,7 @@ def _check_settings(out_dir: Path, settings: dict) -> None:
             diff = sorted(k for k in set(settings) | set(old or {}) if (old or {}).get(k) != settings.get(k))
             raise TaichiSegError(f"{out_dir} holds a reproduction made with other settings "
                                  f"({', '.join(diff) or 'unreadable ' + SETTINGS_FILE}); rerun with the same "
-                                 f"options, or choose another --out")
+                                 f"options, or choose another `out`", arguments=("out",))
         return
     write_json(path, settings)  # atomic, as every JSON beside the run folders
 
@@ -405,8 +405,8 @@ def _check_request(size: str, only: Sequence[str] | None) -> list[str] | None:
     if rows is not None:
         unknown = [k for k in rows if k not in keys]
         if unknown or not rows:
-            raise TaichiSegError(f"--only: unknown row {', '.join(unknown) or '(none given)'} "
-                                 f"(choose from {', '.join(keys)})")
+            raise TaichiSegError(f"`only`: unknown row {', '.join(unknown) or '(none given)'} "
+                                 f"(choose from {', '.join(keys)})", arguments=("only",))
     return rows
 
 
