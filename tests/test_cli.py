@@ -234,7 +234,8 @@ def test_resume_never_shortens_the_records(main, capsys, tmp_path, killed_and_re
 
     if not runtime.cuda_available():
         assert main(["resume", str(run), "--quiet"]) == 2
-        assert "CUDA" in capsys.readouterr().err
+        err = capsys.readouterr().err  # resume has no --arch: the line says where the run can go on
+        assert "runs on CUDA" in err and "on a machine with one" in err and "--arch" not in err, err
         unchanged()
     (run / MANIFEST).write_text(text)
     # Ctrl-C during the start-up, raised or swallowed by library code: rc 130 both times, nothing lost

@@ -339,7 +339,13 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
     _check_run_options(checkpoint_every, threads)
     observers = list(observers)
     with signals.catching():  # from here on an interrupt is never lost (Taichi's import can swallow one)
-        arch = runtime.check_arch(arch)  # CUDA without a GPU: one line, nothing written
+        try:
+            arch = runtime.check_arch(arch)  # CUDA without a GPU: one line, nothing written
+        except ConfigError as exc:  # a resume has no arch to choose: the run's is in its manifest
+            if "arch" not in exc.arguments:
+                raise
+            raise ConfigError(f"{folder.path} runs on CUDA ({MANIFEST}: arch {arch!r}) but Taichi could not "
+                              f"start on a GPU here; resume it on a machine with one") from None
         folder.acquire(force=force)
         try:
             session = _resume_session(folder, plan, params, checkpoint_every, progress)
