@@ -469,7 +469,7 @@ class Params:
         """A copy with dotted-key overrides applied (``{"species.rough.mu_r": 5e-3}``).
 
         ``source`` becomes the copy's :attr:`source`; ``origin`` is what an error names as the
-        overrides' source instead (``"--set"``, ``"--grid"``: the file was valid, the override
+        overrides' source instead (``"overrides"``, ``"`axes`"``: the file was valid, the override
         is not).
         """
         src = source or self.source
@@ -697,18 +697,20 @@ def parse_override(text: str) -> tuple[str, Any]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
-    check_toml_integers({key: value}, "--set")
+    check_toml_integers({key: value}, f"override '{text}'")
     return key, value
 
 
-def parse_overrides(items, option: str = "--set") -> dict[str, Any]:
+def parse_overrides(items, argument: str = "overrides") -> dict[str, Any]:
     """``{key: value}`` of repeated ``key=value`` options (:func:`parse_override`); a key given
-    twice is an error (the second would silently replace the first)."""
+    twice is an error (the second would silently replace the first) that starts with
+    ``argument`` (:attr:`ConfigError.argument`: a command line names its option there)."""
     out: dict[str, Any] = {}
     for text in items or ():
         key, value = parse_override(text)
         if key in out:
-            raise ConfigError(f"{option} gives {key} twice ({out[key]!r} and {value!r}); give each key once")
+            raise ConfigError(f"{argument} gives {key} twice ({out[key]!r} and {value!r}); give each key once",
+                              argument=argument)
         out[key] = value
     return out
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from .errors import ConfigError
 
 ARCHES = ("cpu", "cuda", "auto")
-CUDA_UNAVAILABLE = "CUDA was requested but Taichi could not start on a GPU here; use `arch` cpu"
+CUDA_UNAVAILABLE = "CUDA was requested but Taichi could not start on a GPU here; run on the CPU (arch \"cpu\")"
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,7 @@ def check_arch(arch: str) -> str:
     for where Taichi has no GPU."""
     arch = resolve_arch(arch)
     if arch == "cuda" and not cuda_available():
-        raise ConfigError(CUDA_UNAVAILABLE, arguments=("arch",))
+        raise ConfigError(CUDA_UNAVAILABLE)
     return arch
 
 
@@ -98,7 +98,7 @@ def ensure(arch: str = "cpu", precision: str = "f64", threads: int | None = None
         return _current
     if arch == "cuda" and not cuda_available():
         # refuse before ti.reset(): the runtime in force (and every Simulation on it) stays alive
-        raise ConfigError(CUDA_UNAVAILABLE, arguments=("arch",))
+        raise ConfigError(CUDA_UNAVAILABLE)
     ti = _taichi()
     if _current is not None:
         ti.reset()
@@ -127,7 +127,7 @@ def ensure(arch: str = "cpu", precision: str = "f64", threads: int | None = None
         ti.reset()
         _current = None
         _generation += 1
-        raise ConfigError(CUDA_UNAVAILABLE, arguments=("arch",))
+        raise ConfigError(CUDA_UNAVAILABLE)
     _current = want
     _generation += 1
     return _current

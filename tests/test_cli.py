@@ -277,6 +277,9 @@ def test_run_options_errors_name_the_flag_in_the_cli_and_the_argument_in_the_lib
 def _library_errors(tmp_path):
     """(call, the command's flag table, what the CLI says) for library errors that quote arguments
     mid-sentence (TaichiSegError.arguments), or start with one (ConfigError.argument)."""
+    from taichi_seg.cli.flags import DEFAULT_FLAGS
+    from taichi_seg.cli.sweep import cmd_calibrate, cmd_sweep
+    from taichi_seg.params import parse_overrides
     from taichi_seg.render.movie import render_run
     from taichi_seg.sweep.calibrate import check_search
     from taichi_seg.sweep.core import SweepSpec, plan_sweep
@@ -285,7 +288,7 @@ def _library_errors(tmp_path):
     from taichi_seg.sweep.grid import parse_axis
 
     gamma = (parse_axis("drive.gamma=0.12,0.14"),)
-    sweep = {"axes": "--grid", "kind": "--executor"}
+    sweep, calibrate = cmd_sweep.flags, cmd_calibrate.flags  # the commands' own tables
     (tmp_path / "sweep.json").write_text("[1, 2]")
     return [
         (lambda: plan_sweep(SweepSpec("c2", axes=gamma, seeds=1, seconds=0.1, overrides={"drive.amplitude": 0.02})),
@@ -297,12 +300,17 @@ def _library_errors(tmp_path):
          "--scheduler goes with the dask executor (--executor dask)"),
         (lambda: LocalExecutor(0), sweep, "--workers must be >= 1 (got 0)"),
         (lambda: check_search("c2", {"species.smooth.mu_r": (3e-3, 1e-3)}, {}, {}),
-         {"box": "--range", "fixed": "--fix"}, "--range: species.smooth.mu_r = 0.003:0.001 is reversed"),
+         calibrate, "--range: species.smooth.mu_r = 0.003:0.001 is reversed"),
         (lambda: check_search("c2", {"species.smooth.mu_r": (3e-3, 3e-3)}, {}, {}),
-         {"box": "--range", "fixed": "--fix"}, "is empty (lo = hi); give it in --fix: species.smooth.mu_r=0.003"),
-        (lambda: read_manifest(tmp_path / "sweep.json"), {}, "not a taichi-seg sweep manifest; move it aside or "
-                                                            "use another --out"),
-        (lambda: render_run(tmp_path / "no-run", fps=0.0), {}, "--fps must be a positive number"),
+         calibrate, "is empty (lo = hi); give it in --fix: species.smooth.mu_r=0.003"),
+        (lambda: check_search("c2", {}, {}, {"drive.gamma": 0.13, "drive.amplitude": 0.02}),
+         calibrate, "drive.amplitude (in --fix) and drive.gamma (in --fix)"),
+        (lambda: parse_overrides(["hill.height=1", "hill.height=2"], "fixed"), calibrate,
+         "--fix gives hill.height twice"),
+        (lambda: read_manifest(tmp_path / "sweep.json"), DEFAULT_FLAGS, "not a taichi-seg sweep manifest; move it "
+                                                                       "aside or use another --out"),
+        (lambda: render_run(tmp_path / "no-run", fps=0.0), DEFAULT_FLAGS, "--fps must be a positive number"),
+        (lambda: render_run(tmp_path / "no-run", stride=0), DEFAULT_FLAGS, "--stride must be >= 1 (got 0)"),
     ]
 
 
@@ -321,4 +329,4 @@ def test_library_errors_quote_arguments_and_the_cli_names_its_flags(tmp_path):
         assert "--" not in library, library  # the library's words: arguments, not flags
         assert all(f"`{name}`" in library for name in exc.value.arguments), library
         assert exc.value.arguments or getattr(exc.value, "argument", None), library
-        assert cli_words in in_flags(exc.value, {"overrides": "--set", **table}), (library, cli_words)
+        assert cli_words in in_flags(exc.value, table), (library, cli_words)

@@ -3,6 +3,7 @@
 import argparse
 import sys
 
+from taichi_seg.cli.flags import lift_in_flags
 from taichi_seg.errors import TaichiSegError
 
 from .app import main
@@ -19,7 +20,7 @@ def run(argv=None) -> int:
     try:
         return main(args.target, arch=args.arch, width=args.width, palette=args.palette, seed=args.seed)
     except TaichiSegError as exc:
-        print(f"viewer: {exc}", file=sys.stderr)
+        print(f"viewer: {lift_in_flags(exc)}", file=sys.stderr)  # `arch` -> --arch
         return 2
     except KeyboardInterrupt:
         return 130

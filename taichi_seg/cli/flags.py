@@ -73,6 +73,7 @@ def cli_flags(**flags: str):
                 if message == str(exc) or type(exc) not in (ConfigError, TaichiSegError):
                     raise
                 raise type(exc)(message) from exc
+        run.flags = table  # what the command calls each argument (tests read it)
         return run
     return decorate
 

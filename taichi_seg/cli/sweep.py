@@ -99,7 +99,7 @@ def cmd_calibrate(args) -> int:
     from ..sweep.calibrate import DEFAULT_BOX, DEFAULT_CHOICES, calibrate
     from ..sweep.grid import check_keys
 
-    ranges, picks, fixed = _ranges(args.range), _choices(args.choices), parse_overrides(args.fix, "--fix")
+    ranges, picks, fixed = _ranges(args.range), _choices(args.choices), parse_overrides(args.fix, "fixed")
     check_keys([("`fixed`", k) for k in fixed] + [("`box`", k) for k in ranges] + [("`choices`", k) for k in picks])
     # a key the user searches in one way replaces the default search of it in the other
     box = {k: v for k, v in DEFAULT_BOX.items() if k not in picks}

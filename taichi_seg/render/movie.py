@@ -283,7 +283,7 @@ def render_run(run_dir, fps: float | None = None, fmt: str = "mp4", replica: int
     if fmt not in FORMATS:
         raise TaichiSegError(f"unknown format '{fmt}' (choose from {', '.join(FORMATS)})")
     if stride < 1:
-        raise TaichiSegError(f"stride must be >= 1 (got {stride})")
+        raise TaichiSegError(f"`stride` must be >= 1 (got {stride})", arguments=("stride",))
     if fps is not None and not (fps > 0 and math.isfinite(fps)):
         raise TaichiSegError(f"`fps` must be a positive number of frames per second (got {fps:g}); leave it "
                              f"out for real time", arguments=("fps",))

@@ -342,7 +342,7 @@ def resume_run(path: str | Path, *, checkpoint_every: float | None = None, progr
         try:
             arch = runtime.check_arch(arch)  # CUDA without a GPU: one line, nothing written
         except ConfigError as exc:  # a resume has no arch to choose: the run's is in its manifest
-            if "arch" not in exc.arguments:
+            if str(exc) != runtime.CUDA_UNAVAILABLE:
                 raise
             raise ConfigError(f"{folder.path} runs on CUDA ({MANIFEST}: arch {arch!r}) but Taichi could not "
                               f"start on a GPU here; resume it on a machine with one") from None

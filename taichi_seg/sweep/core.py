@@ -100,7 +100,7 @@ def plan_sweep(spec: SweepSpec) -> Plan:
     n_grid = math.prod(len(a.values) for a in spec.axes) if spec.axes else 1
     if not spec.force and n_grid + len(spec.points) > limits.MAX_SWEEP_POINTS:
         raise ConfigError(f"the sweep has {n_grid + len(spec.points):.3g} points, past the limit of "
-                          f"{limits.MAX_SWEEP_POINTS}; pass force=True to run it anyway (taichi_seg/limits.py)",
+                          f"{limits.MAX_SWEEP_POINTS}; {limits.FORCE_HINT}",
                           lifted_by="force")
     def base_params(overrides):
         return resolve(spec.scenario, seconds=spec.seconds, replicas=1, seed=spec.seed, overrides=overrides,

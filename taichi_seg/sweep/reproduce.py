@@ -19,7 +19,7 @@ from typing import Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
-from .. import signals
+from .. import runtime, signals
 from ..errors import TaichiSegError
 from ..runfolder import MANIFEST, write_json
 from ..analysis.report import write_report
@@ -366,6 +366,7 @@ def reproduce(out_dir, size: str = "quick", arch: str = "cpu", runner: Callable 
         Path of report.md.
     """
     rows = _check_request(size, only)
+    runtime.check_arch(arch)  # "tpu", or CUDA without a GPU: one line before any folder
     default_runner = runner is None
     if default_runner:
         load_runner()  # fail early, with a clear message, if the runner is missing
