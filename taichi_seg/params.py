@@ -697,7 +697,7 @@ def parse_override(text: str) -> tuple[str, Any]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
-    check_toml_integers({key: value}, f"override '{text}'")
+    check_toml_integers({key: value}, "override")
     return key, value
 
 
