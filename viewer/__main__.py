@@ -20,7 +20,7 @@ def run(argv=None) -> int:
     try:
         return main(args.target, arch=args.arch, width=args.width, palette=args.palette, seed=args.seed)
     except TaichiSegError as exc:
-        print(f"viewer: {lift_in_flags(exc)}", file=sys.stderr)  # `arch` -> --arch
+        print(f"viewer: {lift_in_flags(exc)}", file=sys.stderr)  # quoted arguments as its flags
         return 2
     except KeyboardInterrupt:
         return 130

@@ -51,7 +51,7 @@ from ..analysis.escape import PAPER, escape_curve
 from ..errors import ConfigError, TaichiSegError
 from ..runfolder import atomic_write_text, write_json
 from .core import SweepFolder, SweepSpec, load_rows, plan_sweep, point_curves, run_sweep
-from .grid import GAMMA_KEY, check_keys, check_value, resolve_point
+from .grid import GAMMA_KEY, check_keys, check_value, quoted, resolve_point
 
 #: Continuous dimensions (per-replica keys) and their ranges [SI]; drive.gamma is Gamma [-].
 DEFAULT_BOX: dict[str, tuple[float, float]] = {
@@ -234,19 +234,19 @@ def check_search(scenario: str, box: Mapping[str, tuple], choices: Mapping[str, 
             lo, hi = (float(x) for x in rng)
         except (TypeError, ValueError):
             raise ConfigError(f"{where[k]}: {k} must be a range lo:hi of two numbers (got {rng!r})",
-                              arguments=("box",)) from None
+                              arguments=quoted(where[k])) from None
         if not (math.isfinite(lo) and math.isfinite(hi)):
-            raise ConfigError(f"{where[k]}: {k} = {lo!r}:{hi!r} is not a range of finite numbers", arguments=("box",))
+            raise ConfigError(f"{where[k]}: {k} = {lo!r}:{hi!r} is not a range of finite numbers",
+                              arguments=quoted(where[k]))
         if not lo < hi:
             why = ("reversed (lo > hi); give it as lo:hi" if lo > hi
                    else f"empty (lo = hi); give it in `fixed`: {k}={lo!r}")
-            raise ConfigError(f"{where[k]}: {k} = {lo!r}:{hi!r} is {why}",
-                              arguments=("box",) if lo > hi else ("box", "fixed"))
+            raise ConfigError(f"{where[k]}: {k} = {lo!r}:{hi!r} is {why}", arguments=quoted(where[k], why))
         for v in (lo, hi):
             check_value(k, v, base, where[k])
     for k, opts in choices.items():
         if not opts:
-            raise ConfigError(f"{where[k]}: {k} has no values", arguments=("choices",))
+            raise ConfigError(f"{where[k]}: {k} has no values", arguments=quoted(where[k]))
         for v in opts:
             check_value(k, v, base, where[k])
 

@@ -86,9 +86,9 @@ def parse_axis(axis: str) -> Axis:
 DERIVED_KEYS = {GAMMA_KEY: ("drive.amplitude",)}
 
 
-def _quoted(*wheres: str) -> tuple[str, ...]:
-    """The argument names quoted (```name```) in ``wheres``: what a ConfigError names as arguments."""
-    return tuple(dict.fromkeys(n for w in wheres for n in re.findall(r"`(\w+)`", w)))
+def quoted(*texts: str) -> tuple[str, ...]:
+    """The argument names quoted (```name```) in ``texts``: what a ConfigError lists as its arguments."""
+    return tuple(dict.fromkeys(n for w in texts for n in re.findall(r"`(\w+)`", w)))
 
 
 def check_keys(given: Sequence[tuple[str, str]]) -> None:
@@ -104,14 +104,14 @@ def check_keys(given: Sequence[tuple[str, str]]) -> None:
     for where, key in given:
         if key in seen:
             twice = f"twice in {where}" if seen[key] == where else f"twice (in {seen[key]} and in {where})"
-            raise ConfigError(f"{key} is given {twice}; give each key once", arguments=_quoted(seen[key], where))
+            raise ConfigError(f"{key} is given {twice}; give each key once", arguments=quoted(seen[key], where))
         seen[key] = where
     for derived, targets in DERIVED_KEYS.items():
         for target in targets:
             if derived in seen and target in seen:
                 raise ConfigError(f"{target} (in {seen[target]}) and {derived} (in {seen[derived]}) both set "
                                   f"{target}: {derived} overrides it, so every point would run the same "
-                                  f"{target}; give one of the two", arguments=_quoted(seen[target], seen[derived]))
+                                  f"{target}; give one of the two", arguments=quoted(seen[target], seen[derived]))
 
 
 def check_value(key: str, value: Any, base: Params, where: str) -> None:
@@ -119,21 +119,21 @@ def check_value(key: str, value: Any, base: Params, where: str) -> None:
     are (type, range, the other parameters), and a finite number where it is a number; ``where``
     (quoting the argument, as :func:`check_keys`'s) starts the message.
     ``drive.gamma`` is checked as the amplitude it gives at ``base``'s frequency."""
-    quoted = _quoted(where)
+    names = quoted(where)
     if isinstance(value, float) and not math.isfinite(value):
-        raise ConfigError(f"{where}: {key} = {value!r} is not a finite number", arguments=quoted)
+        raise ConfigError(f"{where}: {key} = {value!r} is not a finite number", arguments=names)
     if key == GAMMA_KEY:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where}: {key} must be a number (got {value!r})", arguments=quoted)
+            raise ConfigError(f"{where}: {key} must be a number (got {value!r})", arguments=names)
         try:
             base.with_overrides(resolve_point({key: value}, base), origin=where)
         except ConfigError as exc:
-            raise ConfigError(f"{exc} (from {key} = {value!r})", arguments=quoted) from None
+            raise ConfigError(f"{exc} (from {key} = {value!r})", arguments=names) from None
         return
     try:
         base.with_overrides({key: value}, origin=where)
     except ConfigError as exc:
-        raise ConfigError(str(exc), arguments=quoted) from None
+        raise ConfigError(str(exc), arguments=names) from None
 
 
 def point_id(overrides: Mapping[str, Any]) -> str:
@@ -208,4 +208,4 @@ def batches(point_params: Sequence[Params], seeds: int, max_replicas: int, min_b
 
 
 __all__ = ["Axis", "DERIVED_KEYS", "GAMMA_KEY", "batch_key", "batches", "check_keys", "check_value", "expand",
-           "parse_axis", "point_id", "resolve_point"]
+           "parse_axis", "point_id", "quoted", "resolve_point"]
