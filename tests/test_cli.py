@@ -278,17 +278,18 @@ def _library_errors(tmp_path):
     """(call, the command's flag table, what the CLI says) for library errors that quote arguments
     mid-sentence (TaichiSegError.arguments), or start with one (ConfigError.argument)."""
     from taichi_seg.cli.flags import DEFAULT_FLAGS
-    from taichi_seg.cli.sweep import cmd_calibrate, cmd_sweep
+    from taichi_seg.cli.sweep import cmd_calibrate, cmd_sweep, cmd_threshold
     from taichi_seg.params import parse_overrides
     from taichi_seg.render.movie import render_run
-    from taichi_seg.sweep.calibrate import check_search
+    from taichi_seg.sweep.calibrate import calibrate, check_search
     from taichi_seg.sweep.core import SweepSpec, plan_sweep
     from taichi_seg.sweep.executors import LocalExecutor, make_executor
     from taichi_seg.sweep.folder import read_manifest
     from taichi_seg.sweep.grid import parse_axis
+    from taichi_seg.sweep.threshold import lone_sphere_thresholds, parse_gammas
 
     gamma = (parse_axis("drive.gamma=0.12,0.14"),)
-    sweep, calibrate = cmd_sweep.flags, cmd_calibrate.flags  # the commands' own tables
+    sweep, cal, threshold = cmd_sweep.flags, cmd_calibrate.flags, cmd_threshold.flags  # the commands' own tables
     (tmp_path / "sweep.json").write_text("[1, 2]")
     return [
         (lambda: plan_sweep(SweepSpec("c2", axes=gamma, seeds=1, seconds=0.1, overrides={"drive.amplitude": 0.02})),
@@ -300,13 +301,21 @@ def _library_errors(tmp_path):
          "--scheduler goes with the dask executor (--executor dask)"),
         (lambda: LocalExecutor(0), sweep, "--workers must be >= 1 (got 0)"),
         (lambda: check_search("c2", {"species.smooth.mu_r": (3e-3, 1e-3)}, {}, {}),
-         calibrate, "--range: species.smooth.mu_r = 0.003:0.001 is reversed"),
+         cal, "--range: species.smooth.mu_r = 0.003:0.001 is reversed"),
         (lambda: check_search("c2", {"species.smooth.mu_r": (3e-3, 3e-3)}, {}, {}),
-         calibrate, "is empty (lo = hi); give it in --fix: species.smooth.mu_r=0.003"),
+         cal, "is empty (lo = hi); give it in --fix: species.smooth.mu_r=0.003"),
         (lambda: check_search("c2", {}, {}, {"drive.gamma": 0.13, "drive.amplitude": 0.02}),
-         calibrate, "drive.amplitude (in --fix) and drive.gamma (in --fix)"),
-        (lambda: parse_overrides(["hill.height=1", "hill.height=2"], "fixed"), calibrate,
+         cal, "drive.amplitude (in --fix) and drive.gamma (in --fix)"),
+        (lambda: parse_overrides(["hill.height=1", "hill.height=2"], "fixed"), cal,
          "--fix gives hill.height twice"),
+        (lambda: calibrate("c2", tmp_path / "cal", coarse_seeds=0), cal, "--coarse-seeds must be an integer >= 1"),
+        (lambda: calibrate("c2", tmp_path / "cal", coarse_seconds=-3.0), cal,
+         "--coarse-seconds must be a finite number > 0 (got -3.0)"),
+        (lambda: parse_gammas("0.1:0.2:x"), threshold, "--gamma '0.1:0.2:x': lo:hi:n needs two numbers"),
+        (lambda: parse_gammas("0.12,high"), threshold, "--gamma '0.12,high': each Gamma must be a positive"),
+        (lambda: lone_sphere_thresholds("c2", (0.12,), starts=0), threshold, "--starts must be an integer >= 1"),
+        (lambda: lone_sphere_thresholds("c2", (0.12,), seconds=-1.0), threshold,
+         "--seconds must be a finite number > 0 (got -1.0)"),
         (lambda: read_manifest(tmp_path / "sweep.json"), DEFAULT_FLAGS, "not a taichi-seg sweep manifest; move it "
                                                                        "aside or use another --out"),
         (lambda: render_run(tmp_path / "no-run", fps=0.0), DEFAULT_FLAGS, "--fps must be a positive number"),

@@ -166,3 +166,20 @@ def test_sweeps_past_the_limits_are_refused(main, capsys, tmp_path, monkeypatch)
     _one_line(main, ["sweep", "c2", "--grid", "drive.gamma=0.13", "--arch", "tpu", "--out", str(out)],
               capsys, "unknown arch")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["threshold", "c2", "--seconds", "1e9"], "time steps"),  # its schedule alone would fill the RAM
+    (["threshold", "c2", "--starts", "100000000"], "replicas"),
+    # stage 2's cost is refused before stage 1 runs, not after it
+    (["calibrate", "c2", "--seconds", "1e7", "--coarse-seconds", "10"], "time steps (1e+07 s driven"),
+])
+def test_threshold_and_calibrate_are_refused_before_they_build(main, capsys, tmp_path, monkeypatch, argv, needle):
+    """The other commands that take a duration check the same limits, at once and with ``--force``
+    their own flag (each has one)."""
+    monkeypatch.setattr(cli, "GROUPS", (cli.sweep,))
+    out = tmp_path / "out"
+    _one_line(main, [*argv, *(["--out", str(out)] if argv[0] == "calibrate" else [])], capsys, needle,
+              "pass --force")
+    assert not out.exists()
+    assert cli.build_parser().parse_args([*argv, "--force"]).force  # the flag the hint names exists

@@ -114,7 +114,7 @@ def cmd_calibrate(args) -> int:
                        seed=args.seed, sample_every=args.sample_every,
                        executor=_executor(args), max_replicas=args.max_replicas, result_path=args.result,
                        command=["taichi-seg", *sys.argv[1:]], n_smooth=args.n_smooth, n_rough=args.n_rough,
-                       equilibration=args.equilibration, target=args.target)
+                       equilibration=args.equilibration, target=args.target, force=args.force)
     print(f"{result['verdict']}: misfit {result['misfit']:.3f} (light rms {result['light_rms']:.3f}, "
           f"dark left {result['dark_end']:.2f}, light left {result['light_end']:.2f}, "
           f"regime {result['regime'] or 'undetermined'}); "
@@ -123,14 +123,13 @@ def cmd_calibrate(args) -> int:
     return 0
 
 
-@cli_flags(axis="--grid")  # parse_axis's messages, as before: --grid '<drive.gamma=...>'
+@cli_flags(gammas="--gamma")
 def cmd_threshold(args) -> int:
-    from ..sweep.grid import parse_axis
-    from ..sweep.threshold import lone_sphere_thresholds, threshold_text
+    from ..sweep.threshold import lone_sphere_thresholds, parse_gammas, threshold_text
 
-    gammas = parse_axis(f"drive.gamma={args.gamma}").values
-    result = lone_sphere_thresholds(args.scenario, gammas, seconds=args.seconds, starts=args.starts,
-                                    overrides=parse_overrides(args.set), arch=args.arch, seed=args.seed)
+    result = lone_sphere_thresholds(args.scenario, parse_gammas(args.gamma), seconds=args.seconds,
+                                    starts=args.starts, overrides=parse_overrides(args.set), arch=args.arch,
+                                    seed=args.seed, force=args.force)
     print(threshold_text(result))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1) + "\n")
@@ -205,6 +204,7 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--result", help="also write the result JSON here")
     p.add_argument("--target", choices=("fractions", "anatomy"), default="fractions",
                    help="misfit: the paper's curves, or the escape anatomy (light rate and kappa, MODEL.md 13)")
+    p.add_argument("--force", action="store_true", help="run even past the cost limits (taichi_seg/limits.py)")
     _add_execution(p)
     p.set_defaults(func=cmd_calibrate)
 
@@ -218,6 +218,7 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the random starting places")
     p.add_argument("--arch", default="cpu", help="cpu or cuda")
     p.add_argument("--json", help="write the result as JSON here")
+    p.add_argument("--force", action="store_true", help="run even past the cost limits (taichi_seg/limits.py)")
     p.set_defaults(func=cmd_threshold)
 
     p = subparsers.add_parser("reproduce", help="rerun the paper's study and write report.md",

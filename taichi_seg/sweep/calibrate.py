@@ -41,7 +41,7 @@ import json
 import math
 import sys
 import time as _time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -258,7 +258,8 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
               fixed: Mapping[str, Any] | None = None, seed: int = 0, sample_every: float = 5.0,
               executor=None, max_replicas: int = 32, log: Callable[[str], None] | None = None,
               result_path: str | Path | None = None, command=None, n_smooth: int | None = None,
-              n_rough: int | None = None, equilibration: float | None = None, target: str = "fractions") -> dict:
+              n_rough: int | None = None, equilibration: float | None = None, target: str = "fractions",
+              force: bool = False) -> dict:
     """Coarse-to-fine search (module docstring); returns the result dict (also in calibration.json).
 
     Args:
@@ -273,6 +274,11 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
         result_path: also write the small result JSON here (``{"name", "how", "overrides", ...}``,
             what ``taichi_seg.sweep.reproduce.load_calibration`` reads).
         target: "fractions" (the paper's curves) or "anatomy" (light rate and kappa, MODEL.md 13).
+        force: go past the soft limits of :mod:`taichi_seg.limits`.
+
+    Raises:
+        ConfigError: before stage 1 runs, for an argument out of range (the message starts with
+            its name) or either stage past the limits of :mod:`taichi_seg.limits`.
     """
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
     box, choices, fixed = _search_space(box, choices, fixed)
@@ -281,6 +287,12 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
         raise ConfigError("points must be at least 2 (one per stage)", argument="points")
     if target not in TARGETS:
         raise ConfigError(f"target must be one of {', '.join(TARGETS)} (got {target!r})", argument="target")
+    for name, value in (("seeds", seeds), ("coarse_seeds", coarse_seeds)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ConfigError(f"{name} must be an integer >= 1 (got {value!r})", argument=name)
+    for name, value in (("seconds", seconds), ("coarse_seconds", coarse_seconds)):
+        if value is not None and not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ConfigError(f"{name} must be a finite number > 0 (got {value!r})", argument=name)
     prefix = "" if seed == 0 else f"seed{seed}-"  # seed 0 keeps the original layout
     stages = _Stages.of(points, coarse_fraction, refine, seconds, seeds, coarse_seconds, coarse_seeds)
     if "numerics.dt" not in fixed:
@@ -288,12 +300,18 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
     out = Path(out)
     t0 = _time.perf_counter()
     common = dict(scenario=scenario, seed=seed, sample_every=sample_every, overrides=fixed,
-                  max_replicas=max_replicas, n_smooth=n_smooth, n_rough=n_rough, equilibration=equilibration)
+                  max_replicas=max_replicas, n_smooth=n_smooth, n_rough=n_rough, equilibration=equilibration,
+                  force=force)
+    spec1 = SweepSpec(points=tuple(_sample(box, choices, stages.n1, seed)), seeds=stages.coarse_seeds,
+                      seconds=stages.coarse_seconds, **common)
+    # either stage past a limit is refused now, not after stage 1 (stage 2's cost from as many points
+    # drawn from the same box: the same dt and sphere counts)
+    plan_sweep(spec1)
+    plan_sweep(replace(spec1, points=tuple(_sample(box, choices, stages.n2, seed + 1)), seeds=seeds,
+                       seconds=seconds))
     log(f"calibrate: stage 1 {stages.n1} points x {stages.coarse_seeds} seeds x {stages.coarse_seconds:g} s, "
         f"stage 2 {stages.n2} points x {seeds} seeds x {seconds:g} s ({stages.replica_seconds:.0f} "
         f"replica-seconds simulated)")
-    spec1 = SweepSpec(points=tuple(_sample(box, choices, stages.n1, seed)), seeds=stages.coarse_seeds,
-                      seconds=stages.coarse_seconds, **common)
     scored1, _ = _run_stage(spec1, out, f"{prefix}stage1", executor, log, command, target)
     if not scored1:
         raise ConfigError("calibrate: stage 1 produced no finished point")

@@ -20,14 +20,41 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..params import GRAVITY, ROUGH, SMOOTH
 from ..run.writers import Writer
+
+
+def parse_gammas(text: str) -> tuple[float, ...]:
+    """Gamma values from ``lo:hi:n`` or ``a,b,c`` (the sweep axes' forms).
+
+    Raises:
+        ConfigError: malformed text or a value that is not a positive finite number; the message
+            starts with ``gammas`` (``argument="gammas"``), which a command words as its option.
+    """
+    from .grid import parse_axis
+
+    try:
+        values = parse_axis(f"drive.gamma={text}").values
+    except ConfigError as exc:
+        raise ConfigError(str(exc).replace(f"axis 'drive.gamma={text}'", f"gammas '{text}'", 1),
+                          argument="gammas") from None
+    _check_gammas(values, text)
+    return tuple(float(v) for v in values)
+
+
+def _check_gammas(values, text) -> None:
+    bad = [v for v in values if isinstance(v, bool) or not isinstance(v, (int, float))
+           or not (math.isfinite(v) and v > 0)]
+    if not values or bad:
+        raise ConfigError(f"gammas '{text}': each Gamma must be a positive finite number "
+                          f"(got {', '.join(map(repr, bad)) if bad else 'none'})", argument="gammas")
 
 
 def lone_sphere_thresholds(scenario: str = "c2", gammas: Sequence[float] = tuple(np.linspace(0.09, 0.14, 11)),
                            seconds: float = 60.0, starts: int = 1, overrides: Mapping[str, Any] | None = None,
                            arch: str = "cpu", check_every: float = 0.05, seed: int = 0,
-                           log: Callable[[str], None] | None = None) -> dict:
+                           log: Callable[[str], None] | None = None, force: bool = False) -> dict:
     """Run the diagnostic; returns ``{"gammas", "crossing_time" {species: (starts, G) s or NaN},
     "threshold" {species: [per start {"gamma", "below"}]}, ...}``.
 
@@ -36,17 +63,33 @@ def lone_sphere_thresholds(scenario: str = "c2", gammas: Sequence[float] = tuple
         seconds: time each sphere is given [s]; starts: starting places per (Gamma, species).
         overrides: dotted parameter overrides (e.g. a calibrated set); drive.amplitude is swept.
         check_every: how often the crest is checked [s] (crossing times are this coarse).
+        force: go past the soft limits of :mod:`taichi_seg.limits` (steps, replicas, memory).
+
+    Raises:
+        ConfigError: before anything is built, for an argument out of range (the message starts
+            with its name) or a run past the limits of :mod:`taichi_seg.limits`.
     """
+    from .. import limits
     from ..run.driver import Driver
     from ..run.schedule import Schedule
     from ..scenarios import resolve
     from ..simulation import Simulation
 
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
+    gammas = list(gammas)
+    _check_gammas(gammas, ",".join(map(str, gammas)))
     gammas = [float(g) for g in gammas]
+    for name, value, low in (("seconds", seconds, "> 0"), ("check_every", check_every, "> 0")):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+            raise ConfigError(f"{name} must be a finite number {low} (got {value!r})", argument=name)
+    if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
+        raise ConfigError(f"starts must be an integer >= 1 (got {starts!r})", argument="starts")
     base = resolve(scenario, replicas=1, overrides=dict(overrides or {})).params()
     base = base.with_overrides({"numerics.dt": float(base.dt)})
     omega = base.drive.omega
+    limits.estimate_and_check(base, force=force, replicas=2.0 * starts * len(gammas), n_slots=1.0,
+                              seconds=float(seconds), equilibration=0.0, sample_every=float(check_every), snapshot_every=0.0,
+                              start_fraction=0.0)  # before the layout, a field or the schedule's sets exist
     layout = [(k, s, g) for k in range(starts) for s in (SMOOTH, ROUGH) for g in range(len(gammas))]
     R = len(layout)
     species = np.array([[s] for _, s, _ in layout], dtype=np.int32)
@@ -122,4 +165,4 @@ def threshold_text(result: Mapping) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["lone_sphere_thresholds", "threshold_text"]
+__all__ = ["lone_sphere_thresholds", "parse_gammas", "threshold_text"]
