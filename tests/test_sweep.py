@@ -192,6 +192,67 @@ def test_tiny_sweep_end_to_end_and_resume(tmp_path):
         run_sweep(tiny_spec(seconds=0.3), out, CountingExecutor(), log=lambda s: None)
 
 
+def test_a_stopped_batch_goes_on_from_its_checkpoint_bit_for_bit(tmp_path, capsys):
+    """A batch with a checkpoint path (sweep/batch.py) started again goes on from its checkpoint
+    and ends as the batch that never stopped: the same counts at every sample, the same positions
+    and velocities. A checkpoint of another task (another seed) or a damaged one is not used."""
+    ckpt = tmp_path / "batch.npz"
+    a = {"point": "a", "overrides": {"drive.amplitude": 0.017}, "seed": 3}
+    b = {"point": "b", "overrides": {"drive.amplitude": 0.020, "contact.restitution": 0.93}, "seed": 5}
+    kw = dict(seconds=0.25, sample_every=0.05, equilibration=0.02, overrides={"numerics.dt": 9.0e-6},
+              n_smooth=3, n_rough=3, keep_state=True, checkpoint=ckpt, checkpoint_every=1e-9)
+    t = batch.task("c2", [a, b], **kw)
+    whole = batch.run_batch(t)  # checkpoints at every sample but the last: the file holds t = 0.2 s
+    assert whole["error"] is None and whole["resumed_from"] is None and ckpt.is_file()
+    progress = re.findall(r"sweep: batch of 2 replicas at ([0-9.]+) of ([0-9.]+) simulated s, \d+ s wall, "
+                          r"~\d+ s to go \(checkpoint batch.npz\)", capsys.readouterr().err)
+    assert progress and progress[-1][0] == "0.2", progress  # each checkpoint says where the batch is
+    assert float(progress[-1][1]) == pytest.approx(0.25, abs=0.051)  # of the run's 0.25 s
+    again = batch.run_batch(t)
+    assert again["resumed_from"]["time"] == pytest.approx(0.2, abs=1e-4) and again["resumed_from"]["step"] > 0
+    assert again["time"] == whole["time"]
+    assert [r["n_left"] for r in again["replicas"]] == [r["n_left"] for r in whole["replicas"]]
+    assert [r["anatomy"] for r in again["replicas"]] == [r["anatomy"] for r in whole["replicas"]]
+    np.testing.assert_array_equal(np.asarray(again["position"]), np.asarray(whole["position"]))
+    np.testing.assert_array_equal(np.asarray(again["velocity"]), np.asarray(whole["velocity"]))
+    assert again["wall_seconds"] > whole["wall_seconds"] * 0.5  # the first session's wall is counted
+    # whose checkpoint it is: the task's identity (every setting, replica and seed), read before use
+    other = batch.task("c2", [a, {**b, "seed": 6}], **kw)
+    assert batch.BatchCheckpoint(ckpt, t, 1.0).load() is not None
+    assert batch.BatchCheckpoint(ckpt, other, 1.0).load() is None  # another task's: it starts afresh
+    assert batch.BatchCheckpoint(ckpt, {**t, "checkpoint_every": 5.0}, 1.0).load() is not None  # not what runs
+    ckpt.write_bytes(b"PK\x03\x04 not a checkpoint")
+    assert batch.BatchCheckpoint(ckpt, t, 1.0).load() is None  # damaged: afresh too
+
+
+def test_a_stopped_sweep_goes_on_from_its_batches_checkpoints(tmp_path, monkeypatch):
+    """Stopped (here: Ctrl-C after its second checkpoint) and run again, a sweep's batch goes on
+    from its checkpoint in batches/ and the table is the one of a sweep that never stopped; the
+    checkpoint is gone once its points are written."""
+    spec = tiny_spec(axes=(parse_axis("drive.gamma=0.12,0.14"),), seeds=1, checkpoint_every=1e-9)
+    saves, save = [], batch.BatchCheckpoint.save
+
+    def stop_after_two(self, sim):
+        save(self, sim)
+        saves.append(sim.time)
+        if len(saves) == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(batch.BatchCheckpoint, "save", stop_after_two)
+    out = tmp_path / "sw"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, out, LocalExecutor(1), log=lambda s: None, figures=False)
+    assert len(list((out / "batches").glob("*.npz"))) == 1 and not list((out / "points").glob("*.json"))
+    monkeypatch.setattr(batch.BatchCheckpoint, "save", save)
+    said = []
+    run_sweep(spec, out, LocalExecutor(1), log=said.append, figures=False)
+    assert any("go on from their batch's checkpoint at 0.1 s" in m for m in said), said
+    assert not (out / "batches").exists()
+    never = run_sweep(spec, tmp_path / "never", LocalExecutor(1), log=lambda s: None, figures=False)
+    rows = lambda f: [{k: v for k, v in r.items()} for r in csv.DictReader(open(f / "sweep.csv"))]  # noqa: E731
+    assert rows(out) == rows(never)
+
+
 @pytest.mark.slow  # ~55 s: starts a dask LocalCluster (CI runs it in the slow pass)
 @pytest.mark.skipif(not dask_available(),
                     reason="dask.distributed is not installed (pip install 'taichi-seg[cluster]')")

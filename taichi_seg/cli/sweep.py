@@ -55,7 +55,8 @@ def cmd_sweep(args) -> int:
                      seconds=args.seconds, sample_every=args.sample_every, equilibration=args.equilibration,
                      overrides={**parse_overrides(args.set), **profile_overrides(args.profile)},
                      n_smooth=args.n_smooth, n_rough=args.n_rough,
-                     max_replicas=args.max_replicas, arch=args.arch, force=args.force)
+                     max_replicas=args.max_replicas, arch=args.arch, force=args.force,
+                     checkpoint_every=args.checkpoint_every)
     out = args.out or Path("recordings") / "sweeps" / f"{Path(args.scenario).stem}-{_stamp()}"
     path = run_sweep(spec, out, _executor(args), command=["taichi-seg", *sys.argv[1:]],
                      figures=not args.no_figures)
@@ -183,6 +184,8 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--arch", default="cpu", help="cpu or cuda")
     p.add_argument("--no-figures", action="store_true", help="skip figures and report")
     p.add_argument("--force", action="store_true", help="run even past the cost limits (taichi_seg/limits.py)")
+    p.add_argument("--checkpoint-every", type=float, default=300.0,
+                   help="wall seconds between a batch's checkpoints (0: none); a stopped batch goes on from its own")
     _add_execution(p)
     p.set_defaults(func=cmd_sweep)
 

@@ -15,20 +15,37 @@ A replica with given parameters therefore evolves exactly as a batch holding onl
 and as ``taichi-seg run`` with its seed and overrides (tests check both), provided the time step
 is the same: ``numerics.dt = "auto"`` follows the batch's first point, so the sweep pins
 ``numerics.dt`` to one number for every point.
+
+A task with a ``checkpoint`` path writes the engine's state and the counts so far there every
+``checkpoint_every`` wall seconds (:class:`BatchCheckpoint`); a batch started again with a
+checkpoint of the same task (:func:`identity`: every setting, replica and seed) goes on from it
+and ends bit for bit as if it had not stopped (a test checks). A checkpoint of another task, or a
+damaged one, is not used: the batch starts afresh.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import time as _time
+from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
+from ..run.writers import Writer
+
+#: Wall seconds between a batch's checkpoints when its task names a path.
+CHECKPOINT_EVERY = 300.0
+#: Task keys that say where and how often to checkpoint, not what runs (outside :func:`identity`).
+_NOT_IDENTITY = ("checkpoint", "checkpoint_every", "keep_state")
+
 
 def task(scenario: str, replicas: list[dict], *, seconds: float, sample_every: float, equilibration: float,
          overrides: Mapping[str, Any] | None = None, n_smooth: int | None = None, n_rough: int | None = None,
-         arch: str = "cpu", threads: int | None = 1, mode: str = "auto", keep_state: bool = False) -> dict:
+         arch: str = "cpu", threads: int | None = 1, mode: str = "auto", keep_state: bool = False,
+         checkpoint: str | Path | None = None, checkpoint_every: float = CHECKPOINT_EVERY) -> dict:
     """The argument of :func:`run_batch`.
 
     Args:
@@ -39,11 +56,115 @@ def task(scenario: str, replicas: list[dict], *, seconds: float, sample_every: f
         overrides: applied to every replica before its own (e.g. the pinned ``numerics.dt``).
         n_smooth, n_rough: sphere counts (default: the scenario's).
         keep_state: also return the final positions and velocities (for tests).
+        checkpoint: a file the batch checkpoints to and goes on from (None: no checkpoints);
+            checkpoint_every: wall seconds between its checkpoints.
     """
     return {"scenario": str(scenario), "replicas": [dict(r) for r in replicas], "seconds": float(seconds),
             "sample_every": float(sample_every), "equilibration": float(equilibration),
             "overrides": dict(overrides or {}), "n_smooth": n_smooth, "n_rough": n_rough, "arch": arch,
-            "threads": threads, "mode": mode, "keep_state": bool(keep_state)}
+            "threads": threads, "mode": mode, "keep_state": bool(keep_state),
+            "checkpoint": None if checkpoint is None else str(checkpoint), "checkpoint_every": float(checkpoint_every)}
+
+
+def identity(t: Mapping) -> str:
+    """A hash of what task ``t`` runs (every key but where and how often it checkpoints): a
+    checkpoint is used only by a task with the same identity."""
+    what = {k: v for k, v in t.items() if k not in _NOT_IDENTITY}
+    return hashlib.sha256(json.dumps(what, sort_keys=True, default=repr).encode()).hexdigest()
+
+
+class BatchCheckpoint(Writer):
+    """The checkpoint of one batch at ``path``: the engine's state, the counts written so far
+    (``counts``, a :class:`~taichi_seg.run.writers.CountsWriter`) and the task's identity, written
+    atomically every ``every`` wall seconds (never at the end: the result is the record then).
+    Each checkpoint also prints the batch's progress to stderr (simulated time of ``seconds``, wall
+    so far, an estimate of the wall to go)."""
+
+    trigger = "events"
+
+    def __init__(self, path: str | Path, task: Mapping, every: float, seconds: float | None = None):
+        self.path, self.every, self.seconds = Path(path), float(every), seconds
+        self.identity = identity(task)
+        self.task = {k: v for k, v in task.items() if k not in _NOT_IDENTITY}
+        self.counts = None
+        self.wall_before = 0.0  #: wall seconds of the batch's earlier sessions
+        self.since = self.last = _time.perf_counter()
+        self.sim_since = self.run_since = None  #: simulated time and wall clock when this session's run began
+
+    def load(self):
+        """``(state, counts arrays, meta)`` of this task's checkpoint, or None (no file, another
+        task's, or unreadable)."""
+        if not self.path.is_file():
+            return None
+        try:
+            with np.load(self.path, allow_pickle=False) as z:
+                meta = json.loads(str(z["meta"]))
+                if meta.get("identity") != self.identity:
+                    return None
+                state = {k[6:]: z[k] for k in z.files if k.startswith("state.")}
+                counts = {k[7:]: z[k] for k in z.files if k.startswith("counts.")}
+        except Exception:  # noqa: BLE001 - zip, zlib, npy and JSON errors alike: damaged, start afresh
+            return None
+        self.wall_before = float(meta.get("wall_seconds", 0.0))
+        return state, counts, meta
+
+    def start(self, event) -> None:
+        self.sim_since, self.run_since = float(event.sim.time), _time.perf_counter()
+
+    def write(self, event) -> None:
+        if self.every > 0 and not event.final and _time.perf_counter() - self.last >= self.every:
+            self.save(event.sim)
+
+    def save(self, sim) -> None:
+        from .. import signals
+        from ..runfolder import atomic_savez
+
+        with signals.deferred():  # a signal now is acted on once the checkpoint is on disk
+            arrays = {f"state.{k}": np.asarray(v) for k, v in sim.get_state().items()}
+            arrays.update({"counts.times": np.asarray(self.counts.times, float),
+                           "counts.counts": np.asarray(self.counts.counts),
+                           "counts.n0": np.asarray(self.counts.n0, np.int64)})
+            arrays["meta"] = np.asarray(json.dumps({
+                "identity": self.identity, "task": self.task, "step": int(sim.step_count), "time": float(sim.time),
+                "wall_seconds": self.wall_seconds()}, default=repr))
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_savez(self.path, arrays)
+        self.last = _time.perf_counter()
+        self._progress(sim)
+
+    def _progress(self, sim) -> None:
+        import sys
+
+        t, wall = float(sim.time), self.wall_seconds()
+        line = f"sweep: batch of {sim.n_replicas} replicas at {t:.1f}"
+        if self.seconds:
+            line += f" of {self.seconds:.1f}"
+        line += f" simulated s, {wall:.0f} s wall"
+        if self.seconds and self.sim_since is not None and t > self.sim_since:
+            line += f", ~{(self.seconds - t) * (self.last - self.run_since) / (t - self.sim_since):.0f} s to go"
+        print(f"{line} (checkpoint {self.path.name})", file=sys.stderr, flush=True)
+
+    def wall_seconds(self) -> float:
+        """Wall seconds of the batch so far, its earlier sessions included."""
+        return self.wall_before + _time.perf_counter() - self.since
+
+
+def task_replicas(meta: Mapping) -> list[dict]:
+    """The replicas of the task a checkpoint's ``meta`` (:meth:`BatchCheckpoint.load`) is of."""
+    task = meta.get("task")
+    replicas = task.get("replicas") if isinstance(task, dict) else None
+    return [dict(r) for r in replicas if isinstance(r, dict)] if isinstance(replicas, list) else []
+
+
+def read_checkpoint_meta(path: str | Path) -> dict | None:
+    """The meta of the batch checkpoint at ``path`` (``identity``, ``task``, ``step``, ``time``,
+    ``wall_seconds``), or None when it cannot be read."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+        return meta if isinstance(meta, dict) and "identity" in meta and "task" in meta else None
+    except Exception:  # noqa: BLE001 - damaged: not a checkpoint to go on from
+        return None
 
 
 def _plan(t: dict):
@@ -70,7 +191,8 @@ def run_batch(t: dict) -> dict:
         "error": None | str,
         "host"}``, plus ``"position"``/``"velocity"`` (R, N, 2) lists with ``keep_state``.
         An unstable replica (the engine's guard) ends the batch with ``error`` set and the
-        counts recorded so far.
+        counts recorded so far. ``"resumed_from"``: ``{"step", "time"}`` of the checkpoint it went
+        on from, or None; ``wall_seconds`` then counts the earlier sessions too.
     """
     import socket
 
@@ -78,19 +200,36 @@ def run_batch(t: dict) -> dict:
     from ..run.driver import Driver
     from ..run.schedule import Schedule
     from ..run.writers import CountsWriter
-    from ..scenarios.protocol import prepare
+    from ..scenarios.protocol import new_simulation, prepare
 
     start_wall = _time.perf_counter()
     plan = _plan(t)
     base = plan.params()
     rps = [base.with_overrides(r["overrides"]) for r in t["replicas"]]
     base = rps[0]
-    sim = prepare(plan, base, arch=t["arch"], threads=t["threads"], mode=t["mode"], replica_params=rps).simulation
     counts = CountsWriter(base.crest_x)  # at t = 0 and every sample_every (Simulation.run's steps)
+    ckpt = BatchCheckpoint(t["checkpoint"], t, t.get("checkpoint_every", CHECKPOINT_EVERY), plan.seconds) \
+        if t.get("checkpoint") else None
+    found = ckpt.load() if ckpt else None
+    if found is None:
+        sim = prepare(plan, base, arch=t["arch"], threads=t["threads"], mode=t["mode"],
+                      replica_params=rps).simulation
+    else:  # go on from the checkpoint: the engine's state and the counts up to it
+        state, saved, meta = found
+        sim = new_simulation(base, np.asarray(state["species"]), arch=t["arch"], seed=plan.seeds[0],
+                             threads=t["threads"], mode=t["mode"], replica_params=rps)
+        sim.load_state(state)
+        counts.times = [float(x) for x in saved["times"]]
+        counts.counts = list(np.asarray(saved["counts"]))
+        counts.n0 = [[int(n) for n in row] for row in saved["n0"]]
+    writers = [counts]
+    if ckpt is not None:
+        ckpt.counts = counts
+        writers.append(ckpt)
     error = None
     run_start = _time.perf_counter()
     try:
-        Driver(sim, Schedule.periodic(plan.seconds, plan.sample_every, sim.dt), [counts]).run()
+        Driver(sim, Schedule.periodic(plan.seconds, plan.sample_every, sim.dt), writers).run()
     except SimulationError as exc:
         error = str(exc)
     c = np.asarray(counts.counts, dtype=float)  # (T, R, 2)
@@ -104,11 +243,12 @@ def run_batch(t: dict) -> dict:
                                   "exposure": anatomy["exposure"][r].tolist()}}
                      for r, rep in enumerate(t["replicas"])],
         "anatomy": {k: float(anatomy[k]) for k in ("bin_width", "crest_x", "edge_x0", "edge_dx")},
-        "wall_seconds": _time.perf_counter() - start_wall,
+        "wall_seconds": _time.perf_counter() - start_wall + (ckpt.wall_before if ckpt else 0.0),
         "run_wall_seconds": _time.perf_counter() - run_start,
         "steady_wall_seconds": _time.perf_counter() - steady["wall"] if steady else 0.0,
         "steady_steps": sim.step_count - steady["step"] if steady else 0,
         "dt": float(sim.dt), "error": error, "host": socket.gethostname(),
+        "resumed_from": None if found is None else {"step": int(found[2]["step"]), "time": float(found[2]["time"])},
     }
     if t["keep_state"]:
         snap = sim.snapshot()
@@ -117,4 +257,5 @@ def run_batch(t: dict) -> dict:
     return out
 
 
-__all__ = ["run_batch", "task"]
+__all__ = ["CHECKPOINT_EVERY", "BatchCheckpoint", "identity", "read_checkpoint_meta", "run_batch", "task",
+           "task_replicas"]

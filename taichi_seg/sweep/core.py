@@ -6,18 +6,23 @@ Sweep folder::
                         status and the list of points of the current grid
     points/<id>.json    one finished point: its overrides, row of the table, wall time, status
     points/<id>.npz     its counts: time (T,), n_left (S, 2, T), n0 (S, 2), seeds (S,)
+    batches/<hash>.npz  the checkpoint of a batch still running or stopped (removed once its points
+                        are written)
     sweep.csv           one row per finished point of the grid (:mod:`.summary`)
     fig_heatmap.png     S over two swept keys;  fig_escape_panels.png  escape curves of a few points
     report.md           the table's answers: Gamma window with S > 0.5, smallest mu_r ratio
 
 A point is written as soon as its batch returns, so a killed sweep keeps what it finished, and
 running the same sweep again (same scenario, seconds, seeds, sampling, overrides) skips the
-points already there; a grid that differs only in its points extends the folder.
+points already there; a grid that differs only in its points extends the folder. A batch
+checkpoints every ``checkpoint_every`` wall seconds (:mod:`.batch`): run again, a stopped batch
+goes on from its checkpoint with the same points and seeds, bit for bit, instead of from its start.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import math
 import sys
@@ -50,6 +55,7 @@ class SweepSpec:
         n_smooth, n_rough: sphere counts (None: the scenario's).
         max_replicas: most replicas in one Simulation (one batch).
         arch: "cpu" or "cuda"; mode: engine mode.
+        checkpoint_every: wall seconds between each batch's checkpoints in ``batches/`` (0: none).
     """
 
     scenario: str = "c2"
@@ -67,6 +73,7 @@ class SweepSpec:
     arch: str = "cpu"
     mode: str = "auto"
     force: bool = False  #: go past the soft limits of :mod:`taichi_seg.limits`
+    checkpoint_every: float = _batch.CHECKPOINT_EVERY  #: wall seconds between a batch's checkpoints (0: none)
 
     def run_settings(self) -> dict:
         """What must match for a folder to be resumed (everything but the grid and batching)."""
@@ -96,6 +103,10 @@ def plan_sweep(spec: SweepSpec) -> Plan:
 
     if spec.seeds < 1:
         raise ConfigError(f"seeds must be >= 1 (got {spec.seeds})", argument="seeds")
+    if not (isinstance(spec.checkpoint_every, (int, float)) and math.isfinite(spec.checkpoint_every)
+            and spec.checkpoint_every >= 0):
+        raise ConfigError(f"checkpoint_every must be a finite number >= 0 (got {spec.checkpoint_every!r})",
+                          argument="checkpoint_every")
     runtime.check_arch(spec.arch)  # "tpu", or CUDA without a GPU: one line before any folder
     n_grid = math.prod(len(a.values) for a in spec.axes) if spec.axes else 1
     if not spec.force and n_grid + len(spec.points) > limits.MAX_SWEEP_POINTS:
@@ -218,25 +229,26 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
     todo = [i for i, pid in enumerate(plan.ids) if pid not in done]
     log(f"sweep: {len(plan.ids)} points x {spec.seeds} seeds, {len(plan.ids) - len(todo)} already done, "
         f"{len(todo)} to run; dt = {plan.common['numerics.dt']:.4g} s")
-    groups = batches([plan.params[i] for i in todo], spec.seeds, spec.max_replicas,
-                     min_batches=getattr(executor, "workers", 1))
-    groups = [[todo[j] for j in g] for g in groups]
-    tasks = []
-    for g in groups:
-        reps = [{"point": plan.ids[i], "overrides": plan.overrides[i], "seed": spec.seed + k}
-                for i in g for k in range(spec.seeds)]
-        tasks.append(_batch.task(spec.scenario, reps, seconds=spec.seconds, sample_every=spec.sample_every,
-                                 equilibration=_equilibration(spec), overrides=plan.common,
-                                 n_smooth=spec.n_smooth, n_rough=spec.n_rough, arch=spec.arch, mode=spec.mode))
+    if not getattr(executor, "shares_files", True):  # a remote cluster: its files are not ours to find again
+        spec = dataclasses.replace(spec, checkpoint_every=0.0)
+    stopped = _stopped_batches(folder, plan, todo, spec, log)  # go on from their checkpoints
+    rest = [i for i in todo if not any(i in g for g, _ in stopped)]
+    groups = [g for g, _ in stopped] + [[rest[j] for j in g] for g in batches(
+        [plan.params[i] for i in rest], spec.seeds, spec.max_replicas, min_batches=getattr(executor, "workers", 1))]
+    tasks = [t for _, t in stopped] + [_task(spec, plan, g, folder) for g in groups[len(stopped):]]
     t0 = _time.perf_counter()
     failures = []
     try:
         for k, (bi, result) in enumerate(executor.map(_batch.run_batch, tasks)):
             _record(folder, plan, groups[bi], result)
+            if tasks[bi]["checkpoint"]:
+                Path(tasks[bi]["checkpoint"]).unlink(missing_ok=True)  # its points are written
             if result["error"]:
                 failures.append(result["error"])
+            went_on = result.get("resumed_from")
             log(f"sweep: batch {k + 1}/{len(tasks)} ({len(groups[bi])} points, {len(groups[bi]) * spec.seeds} "
                 f"replicas) in {result['wall_seconds']:.1f} s"
+                + (f" (went on from its checkpoint at {went_on['time']:.1f} s)" if went_on else "")
                 + (f"; FAILED: {result['error']}" if result["error"] else ""))
     except BaseException as exc:  # a worker's error, Ctrl-C, SIGTERM: sweep.json must not say "running"
         reason = ("interrupted" if isinstance(exc, KeyboardInterrupt) else
@@ -248,6 +260,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
             pass
         raise
     log(f"sweep: ran {len(tasks)} batches in {_time.perf_counter() - t0:.1f} s wall")
+    _drop_checkpoints(folder, plan)
     rows = write_table(folder, plan)
     if figures:
         from .figures import escape_panels, heatmap
@@ -260,6 +273,61 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
     folder.update_manifest(status="completed" if complete else "failed", updated=utc_now(),
                            reason=None if complete else "; ".join(failures) or "points missing")
     return folder.path
+
+
+def _task(spec: SweepSpec, plan: Plan, group: Sequence[int], folder: SweepFolder) -> dict:
+    """The batch task of the points ``group`` (plan indices), all seeds of each, with its checkpoint
+    file in ``folder``'s ``batches/`` named by its identity."""
+    reps = [{"point": plan.ids[i], "overrides": plan.overrides[i], "seed": spec.seed + k}
+            for i in group for k in range(spec.seeds)]
+    t = _batch.task(spec.scenario, reps, seconds=spec.seconds, sample_every=spec.sample_every,
+                    equilibration=_equilibration(spec), overrides=plan.common, n_smooth=spec.n_smooth,
+                    n_rough=spec.n_rough, arch=spec.arch, mode=spec.mode, checkpoint_every=spec.checkpoint_every)
+    if spec.checkpoint_every > 0:
+        t["checkpoint"] = str(folder.path / BATCHES / f"{_batch.identity(t)[:24]}.npz")
+    return t
+
+
+#: The sweep folder's subfolder of batch checkpoints.
+BATCHES = "batches"
+
+
+def _stopped_batches(folder: SweepFolder, plan: Plan, todo: Sequence[int], spec: SweepSpec,
+                     log: Callable[[str], None]) -> list[tuple[list[int], dict]]:
+    """(points, task) of each batch that a checkpoint in ``batches/`` can go on from: all its points
+    still to run and the same task as this sweep would give them (settings, seeds, overrides)."""
+    out, taken = [], set()
+    if spec.checkpoint_every <= 0:
+        return out
+    index = {pid: i for i, pid in enumerate(plan.ids)}
+    for path in sorted((folder.path / BATCHES).glob("*.npz")):
+        meta = _batch.read_checkpoint_meta(path)
+        if meta is None:
+            continue
+        pids = list(dict.fromkeys(r.get("point") for r in _batch.task_replicas(meta)))
+        group = [index.get(p) for p in pids]
+        if None in group or not set(group) <= set(todo) - taken:
+            continue
+        t = _task(spec, plan, group, folder)
+        if _batch.identity(t) != meta["identity"] or Path(t["checkpoint"]) != path:
+            continue
+        out.append((group, t))
+        taken |= set(group)
+        log(f"sweep: {len(group)} points go on from their batch's checkpoint at {meta['time']:.1f} s ({path.name})")
+    return out
+
+
+def _drop_checkpoints(folder: SweepFolder, plan: Plan) -> None:
+    """Once every point is written, no batch checkpoint is of use: remove them and ``batches/``."""
+    where = folder.path / BATCHES
+    if not where.is_dir() or not set(plan.ids) <= folder.done():
+        return
+    for path in where.glob("*.npz"):
+        path.unlink(missing_ok=True)
+    try:
+        where.rmdir()
+    except OSError:  # something else in it: not ours to remove
+        pass
 
 
 def _equilibration(spec: SweepSpec) -> float:

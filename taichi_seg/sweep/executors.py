@@ -30,6 +30,7 @@ class LocalExecutor:
     """Batches in ``workers`` spawned processes (or in this process when ``workers <= 1``)."""
 
     name = "local"
+    shares_files = True  #: its workers see this machine's files (a batch's checkpoint is found again)
 
     def __init__(self, workers: int = 2):
         if workers < 1:
@@ -90,6 +91,12 @@ class DaskExecutor:
             raise TaichiSegError("the dask executor needs dask.distributed: pip install 'taichi-seg[cluster]'")
         self.address = address
         self.workers = int(workers)
+
+    @property
+    def shares_files(self) -> bool:
+        """Whether the workers see this machine's files: a LocalCluster's do; a remote cluster's
+        batches are not checkpointed (their files would be written on the workers' machines)."""
+        return not self.address
 
     def map(self, fn: Callable[[dict], dict], tasks: Sequence[dict]) -> Iterator[tuple[int, dict]]:
         from dask.distributed import Client, LocalCluster, as_completed
