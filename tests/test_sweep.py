@@ -9,11 +9,13 @@ from __future__ import annotations
 import csv
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from taichi_seg.errors import ConfigError
+from taichi_seg import runfolder
+from taichi_seg.errors import ConfigError, TaichiSegError
 from taichi_seg.params import load_params
 from taichi_seg.sweep import batch
 from taichi_seg.sweep.core import SweepSpec, plan_sweep, run_sweep
@@ -192,10 +194,11 @@ def test_tiny_sweep_end_to_end_and_resume(tmp_path):
         run_sweep(tiny_spec(seconds=0.3), out, CountingExecutor(), log=lambda s: None)
 
 
-def test_a_stopped_batch_goes_on_from_its_checkpoint_bit_for_bit(tmp_path, capsys):
+def test_a_stopped_batch_goes_on_from_its_checkpoint_bit_for_bit(tmp_path, capsys, monkeypatch):
     """A batch with a checkpoint path (sweep/batch.py) started again goes on from its checkpoint
     and ends as the batch that never stopped: the same counts at every sample, the same positions
-    and velocities. A checkpoint of another task (another seed) or a damaged one is not used."""
+    and velocities. A checkpoint of another task (another seed) or a damaged one is not used; one
+    this engine cannot load, or a disk too full to checkpoint on, does not stop the batch."""
     ckpt = tmp_path / "batch.npz"
     a = {"point": "a", "overrides": {"drive.amplitude": 0.017}, "seed": 3}
     b = {"point": "b", "overrides": {"drive.amplitude": 0.020, "contact.restitution": 0.93}, "seed": 5}
@@ -223,6 +226,71 @@ def test_a_stopped_batch_goes_on_from_its_checkpoint_bit_for_bit(tmp_path, capsy
     assert batch.BatchCheckpoint(ckpt, {**t, "checkpoint_every": 5.0}, 1.0).load() is not None  # not what runs
     ckpt.write_bytes(b"PK\x03\x04 not a checkpoint")
     assert batch.BatchCheckpoint(ckpt, t, 1.0).load() is None  # damaged: afresh too
+    # readable and of this task, but not an engine state this engine can load (keys missing), and
+    # the disk full for the checkpoints written on: the batch starts afresh, runs on, and ends as
+    # the batch that never stopped
+    np.savez(ckpt, meta=np.asarray(json.dumps({"identity": batch.identity(t), "task": {}, "step": 5, "time": 0.1})),
+             **{"state.species": np.zeros((2, 6), np.int32), "counts.times": np.zeros(1),
+                "counts.counts": np.zeros((1, 2, 2)), "counts.n0": np.zeros((2, 2), np.int64)})
+
+    def full_disk(path, arrays):
+        raise TaichiSegError(f"cannot write {path}: no space left on device")
+
+    monkeypatch.setattr(runfolder, "atomic_savez", full_disk)
+    capsys.readouterr()
+    afresh = batch.run_batch(t)
+    err = capsys.readouterr().err
+    assert afresh["resumed_from"] is None and "cannot be used" in err and "starts afresh" in err, err
+    assert err.count("runs on without checkpoints") == 1, err  # said once, then no more tries
+    assert [r["n_left"] for r in afresh["replicas"]] == [r["n_left"] for r in whole["replicas"]]
+    np.testing.assert_array_equal(np.asarray(afresh["position"]), np.asarray(whole["position"]))
+
+
+def test_a_checkpoint_belongs_to_the_parameters_resolved_now(tmp_path):
+    """identity() covers each replica's parameters as resolved from the scenario file, so a
+    checkpoint taken before the file was edited is not used (sweep/batch.py)."""
+    scenario = tmp_path / "mine.toml"
+    text = 'config = "c2"\n[spheres]\nn_smooth = 3\nn_rough = 3\n[overrides]\n"contact.restitution" = 0.9\n'
+    scenario.write_text(text)
+    kw = dict(seconds=0.25, sample_every=0.05, equilibration=0.02)
+    reps = [{"point": "a", "overrides": {}, "seed": 0}]
+    before = batch.identity(batch.task(str(scenario), reps, **kw))
+    assert batch.identity(batch.task(str(scenario), reps, **kw)) == before  # the same file: the same
+    scenario.write_text(text.replace("0.9", "0.8"))
+    assert batch.identity(batch.task(str(scenario), reps, **kw)) != before
+
+
+def test_only_checkpoints_of_no_further_use_are_removed(tmp_path):
+    """At a sweep's end, batches/ keeps the checkpoint of a stopped batch whose points are not yet
+    written (another grid's, in the same folder) and drops those whose points are all written,
+    unreadable ones and partial writes (sweep/core.py)."""
+    from taichi_seg.sweep import core
+
+    where = tmp_path / core.BATCHES
+    where.mkdir()
+
+    def ckpt(name, points):
+        meta = {"identity": name, "task": {"replicas": [{"point": p, "seed": 0} for p in points]}, "step": 1, "time": 1.0}
+        np.savez(where / f"{name}.npz", meta=np.asarray(json.dumps(meta)))
+
+    ckpt("written", ["p1", "p2"])
+    ckpt("stopped", ["p2", "q9"])  # q9 not written yet
+    (where / "damaged.npz").write_bytes(b"not a zip")
+    (where / "partial.npz.tmp").write_bytes(b"half")
+
+    class Folder:
+        path = tmp_path
+
+        @staticmethod
+        def done():
+            return {"p1", "p2"}
+
+    core._drop_checkpoints(Folder)
+    assert sorted(p.name for p in where.iterdir()) == ["stopped.npz"]
+    (where / "stopped.npz").unlink()
+    ckpt("written", ["p1"])
+    core._drop_checkpoints(Folder)
+    assert not where.exists()  # nothing left of use: the folder goes too
 
 
 def test_a_stopped_sweep_goes_on_from_its_batches_checkpoints(tmp_path, monkeypatch):

@@ -18,9 +18,11 @@ is the same: ``numerics.dt = "auto"`` follows the batch's first point, so the sw
 
 A task with a ``checkpoint`` path writes the engine's state and the counts so far there every
 ``checkpoint_every`` wall seconds (:class:`BatchCheckpoint`); a batch started again with a
-checkpoint of the same task (:func:`identity`: every setting, replica and seed) goes on from it
-and ends bit for bit as if it had not stopped (a test checks). A checkpoint of another task, or a
-damaged one, is not used: the batch starts afresh.
+checkpoint of the same task (:func:`identity`: every setting, replica and seed, and the
+parameters they resolve to) goes on from it and ends bit for bit as if it had not stopped (a test
+checks). A checkpoint of another task, a damaged one, or one this engine cannot load is not used:
+the batch starts afresh. A checkpoint that cannot be written (a full disk) is said once, and the
+batch runs on without.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import sys
 import time as _time
 from pathlib import Path
 from typing import Any, Mapping
@@ -67,9 +70,12 @@ def task(scenario: str, replicas: list[dict], *, seconds: float, sample_every: f
 
 
 def identity(t: Mapping) -> str:
-    """A hash of what task ``t`` runs (every key but where and how often it checkpoints): a
-    checkpoint is used only by a task with the same identity."""
+    """A hash of what task ``t`` runs: every key but where and how often it checkpoints, and each
+    replica's parameters as resolved now (so an edited scenario file, or a default changed since,
+    gives another identity). A checkpoint is used only by a task with the same identity."""
     what = {k: v for k, v in t.items() if k not in _NOT_IDENTITY}
+    base = _plan(dict(t)).params()
+    what["resolved"] = [base.with_overrides(r["overrides"]).to_dict() for r in t["replicas"]]
     return hashlib.sha256(json.dumps(what, sort_keys=True, default=repr).encode()).hexdigest()
 
 
@@ -116,9 +122,22 @@ class BatchCheckpoint(Writer):
             self.save(event.sim)
 
     def save(self, sim) -> None:
+        """Write the checkpoint; if it cannot be written (a full disk), say so once and let the
+        batch run on without checkpoints rather than lose it."""
         from .. import signals
-        from ..runfolder import atomic_savez
+        from ..errors import TaichiSegError
+        from ..runfolder import atomic_savez, git_revision
 
+        try:
+            self._save(sim, signals, atomic_savez, git_revision)
+        except (TaichiSegError, OSError) as exc:
+            print(f"sweep: {exc}; this batch runs on without checkpoints", file=sys.stderr, flush=True)
+            self.every = 0.0
+            return
+        self.last = _time.perf_counter()
+        self._progress(sim)
+
+    def _save(self, sim, signals, atomic_savez, git_revision) -> None:
         with signals.deferred():  # a signal now is acted on once the checkpoint is on disk
             arrays = {f"state.{k}": np.asarray(v) for k, v in sim.get_state().items()}
             arrays.update({"counts.times": np.asarray(self.counts.times, float),
@@ -126,15 +145,11 @@ class BatchCheckpoint(Writer):
                            "counts.n0": np.asarray(self.counts.n0, np.int64)})
             arrays["meta"] = np.asarray(json.dumps({
                 "identity": self.identity, "task": self.task, "step": int(sim.step_count), "time": float(sim.time),
-                "wall_seconds": self.wall_seconds()}, default=repr))
+                "wall_seconds": self.wall_seconds(), "git_revision": git_revision()}, default=repr))
             self.path.parent.mkdir(parents=True, exist_ok=True)
             atomic_savez(self.path, arrays)
-        self.last = _time.perf_counter()
-        self._progress(sim)
 
     def _progress(self, sim) -> None:
-        import sys
-
         t, wall = float(sim.time), self.wall_seconds()
         line = f"sweep: batch of {sim.n_replicas} replicas at {t:.1f}"
         if self.seconds:
@@ -211,17 +226,24 @@ def run_batch(t: dict) -> dict:
     ckpt = BatchCheckpoint(t["checkpoint"], t, t.get("checkpoint_every", CHECKPOINT_EVERY), plan.seconds) \
         if t.get("checkpoint") else None
     found = ckpt.load() if ckpt else None
-    if found is None:
+    sim = None
+    if found is not None:  # go on from the checkpoint: the engine's state and the counts up to it
+        state, saved, meta = found
+        try:
+            sim = new_simulation(base, np.asarray(state["species"]), arch=t["arch"], seed=plan.seeds[0],
+                                 threads=t["threads"], mode=t["mode"], replica_params=rps)
+            sim.load_state(state)
+            counts.times = [float(x) for x in saved["times"]]
+            counts.counts = list(np.asarray(saved["counts"]))
+            counts.n0 = [[int(n) for n in row] for row in saved["n0"]]
+        except Exception as exc:  # noqa: BLE001 - readable but not this engine's (missing keys, shapes)
+            print(f"sweep: the batch checkpoint {ckpt.path.name} cannot be used ({exc}); the batch starts afresh",
+                  file=sys.stderr, flush=True)
+            sim, found, ckpt.wall_before = None, None, 0.0
+            counts = CountsWriter(base.crest_x)
+    if sim is None:
         sim = prepare(plan, base, arch=t["arch"], threads=t["threads"], mode=t["mode"],
                       replica_params=rps).simulation
-    else:  # go on from the checkpoint: the engine's state and the counts up to it
-        state, saved, meta = found
-        sim = new_simulation(base, np.asarray(state["species"]), arch=t["arch"], seed=plan.seeds[0],
-                             threads=t["threads"], mode=t["mode"], replica_params=rps)
-        sim.load_state(state)
-        counts.times = [float(x) for x in saved["times"]]
-        counts.counts = list(np.asarray(saved["counts"]))
-        counts.n0 = [[int(n) for n in row] for row in saved["n0"]]
     writers = [counts]
     if ckpt is not None:
         ckpt.counts = counts

@@ -260,7 +260,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor=None, log: Callable[[st
             pass
         raise
     log(f"sweep: ran {len(tasks)} batches in {_time.perf_counter() - t0:.1f} s wall")
-    _drop_checkpoints(folder, plan)
+    _drop_checkpoints(folder)
     rows = write_table(folder, plan)
     if figures:
         from .figures import escape_panels, heatmap
@@ -317,16 +317,24 @@ def _stopped_batches(folder: SweepFolder, plan: Plan, todo: Sequence[int], spec:
     return out
 
 
-def _drop_checkpoints(folder: SweepFolder, plan: Plan) -> None:
-    """Once every point is written, no batch checkpoint is of use: remove them and ``batches/``."""
+def _drop_checkpoints(folder: SweepFolder) -> None:
+    """Remove the batch checkpoints of no further use: those whose points are all written (by this
+    grid or another run in the folder), unreadable ones and left-over partial writes; then
+    ``batches/`` if nothing else is in it. A stopped batch of points not yet written stays."""
     where = folder.path / BATCHES
-    if not where.is_dir() or not set(plan.ids) <= folder.done():
+    if not where.is_dir():
         return
-    for path in where.glob("*.npz"):
+    done = folder.done()
+    for path in where.glob("*.npz.tmp"):
         path.unlink(missing_ok=True)
+    for path in where.glob("*.npz"):
+        meta = _batch.read_checkpoint_meta(path)
+        points = {r.get("point") for r in _batch.task_replicas(meta)} if meta else set()
+        if not points or points <= done:
+            path.unlink(missing_ok=True)
     try:
         where.rmdir()
-    except OSError:  # something else in it: not ours to remove
+    except OSError:  # a stopped batch's checkpoint (or something else) is still there
         pass
 
 
