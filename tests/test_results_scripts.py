@@ -3,6 +3,7 @@
 docs/results/c2-matched/match.py (issue 21, MODEL.md section 13's matched-light comparison): a
 screen whose best light match sits on its Gamma grid's edge goes on past that edge, and a rerun
 continues the extensions it already made instead of naming a new one after its loop counter.
+docs/results/c1-mixing/rank.py (issue 20): a Ctrl-C stops it cleanly, the run checkpointed and logged.
 """
 
 import importlib.util
@@ -55,3 +56,43 @@ def test_extensions_are_numbered_after_the_finished_ones(tmp_path):
         (option / f"stage1-up{k}" / "points").mkdir(parents=True)
         (option / f"stage1-up{k}" / "points" / "a.json").write_text("{}")
     assert m.extension_folder(option, "up") is None  # MAX_EXTENSIONS reached
+
+
+def _rank():
+    spec = importlib.util.spec_from_file_location("rank", ROOT / "docs" / "results" / "c1-mixing" / "rank.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_rank_stopped_with_ctrl_c_lets_the_run_checkpoint_logs_it_and_starts_no_further_option(tmp_path, monkeypatch):
+    """docs/results/c1-mixing/rank.py (issue 20): Ctrl-C while a run goes is passed on to the run
+    (it checkpoints on SIGINT), the launch is logged in runs.log with its wall time, and the next
+    option is not started."""
+    import subprocess
+    import sys
+
+    import pytest
+
+    rank = _rank()
+    said = tmp_path / "child-was-interrupted"
+    child = [sys.executable, "-c", "import signal, sys, time\n"
+             f"signal.signal(signal.SIGINT, lambda *a: (open({str(said)!r}, 'w').close(), sys.exit(130)))\n"
+             "print('up', flush=True)\ntime.sleep(60)"]
+    real_popen = subprocess.Popen
+
+    def popen(cmd, **kw):  # the child, up and waiting, before rank.py's first poll
+        proc = real_popen(child, stdout=subprocess.PIPE, text=True)
+        assert proc.stdout.readline().strip() == "up"
+        return proc
+
+    def ctrl_c(seconds):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rank.subprocess, "Popen", popen)
+    monkeypatch.setattr(rank.time, "sleep", ctrl_c)
+    with pytest.raises(SystemExit) as stop:
+        rank.main(["run", "--out", str(tmp_path / "out"), "--only", "vf,tilt-x"])
+    assert stop.value.code == 130 and said.exists()  # the run was told, and went
+    log = [json.loads(line) for line in (tmp_path / "out" / "runs.log").read_text().splitlines()]
+    assert [(e["option"], e["rc"]) for e in log] == [("vf", 130)]  # logged; tilt-x never started

@@ -81,11 +81,17 @@ def _launch(cmd: list[str], folder: Path, stop_at: float | None) -> int:
     """Run ``cmd``; with ``stop_at``, interrupt it (SIGINT: checkpoint, exit 130) once the run's
     manifest says it has passed ``stop_at`` simulated seconds."""
     proc = subprocess.Popen(cmd)
-    while proc.poll() is None:
-        time.sleep(10)
-        if stop_at is not None and (_manifest(folder).get("progress_time") or 0.0) >= stop_at:
+    try:
+        while proc.poll() is None:
+            time.sleep(10)
+            if stop_at is not None and (_manifest(folder).get("progress_time") or 0.0) >= stop_at:
+                proc.send_signal(signal.SIGINT)
+                return proc.wait()
+    except KeyboardInterrupt:  # Ctrl-C reaches the run too (one process group): let it checkpoint
+        if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
-            return proc.wait()
+        proc.wait()
+        raise
     return proc.returncode
 
 
@@ -107,13 +113,19 @@ def cmd_run(args) -> None:
                    "--out", str(folder), "--quiet"]
             for s in sets:
                 cmd += ["--set", s]
-        t0 = time.time()
-        rc = _launch(cmd, folder, args.stop_at)
+        t0, stopped = time.time(), False
+        try:
+            rc = _launch(cmd, folder, args.stop_at)
+        except KeyboardInterrupt:  # logged like any launch (its wall counts), then no further option
+            rc, stopped = 130, True
         man = _manifest(folder)
         with (out / "runs.log").open("a") as fh:
             fh.write(json.dumps({"option": name, "cmd": cmd, "rc": rc, "wall_s": round(time.time() - t0, 1),
                                  "progress_time": man.get("progress_time"),
                                  "at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}) + "\n")
+        if stopped:
+            print(f"rank.py: stopped during {name} (checkpointed; `run` again goes on)", file=sys.stderr)
+            raise SystemExit(130)
 
 
 def _walls(out: Path) -> dict:
