@@ -15,11 +15,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _match():
-    spec = importlib.util.spec_from_file_location("match", ROOT / "docs" / "results" / "c2-matched" / "match.py")
+def _script(study: str, name: str):
+    """docs/results/<study>/<name>.py, imported."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "docs" / "results" / study / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def _match():
+    return _script("c2-matched", "match")
 
 
 def _points(gammas, rate_per_gamma):
@@ -58,13 +63,6 @@ def test_extensions_are_numbered_after_the_finished_ones(tmp_path):
     assert m.extension_folder(option, "up") is None  # MAX_EXTENSIONS reached
 
 
-def _rank():
-    spec = importlib.util.spec_from_file_location("rank", ROOT / "docs" / "results" / "c1-mixing" / "rank.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_rank_stopped_with_ctrl_c_lets_the_run_checkpoint_logs_it_and_starts_no_further_option(tmp_path, monkeypatch):
     """docs/results/c1-mixing/rank.py (issue 20): Ctrl-C while a run goes is passed on to the run
     (it checkpoints on SIGINT), the launch is logged in runs.log with its wall time, and the next
@@ -74,7 +72,7 @@ def test_rank_stopped_with_ctrl_c_lets_the_run_checkpoint_logs_it_and_starts_no_
 
     import pytest
 
-    rank = _rank()
+    rank = _script("c1-mixing", "rank")
     said = tmp_path / "child-was-interrupted"
     child = [sys.executable, "-c", "import signal, sys, time\n"
              f"signal.signal(signal.SIGINT, lambda *a: (open({str(said)!r}, 'w').close(), sys.exit(130)))\n"
