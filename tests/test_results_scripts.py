@@ -8,9 +8,12 @@ docs/results/c1-mixing/rank.py (issue 20): a Ctrl-C stops it cleanly, the run ch
 
 import importlib.util
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -67,11 +70,6 @@ def test_rank_stopped_with_ctrl_c_lets_the_run_checkpoint_logs_it_and_starts_no_
     """docs/results/c1-mixing/rank.py (issue 20): Ctrl-C while a run goes is passed on to the run
     (it checkpoints on SIGINT), the launch is logged in runs.log with its wall time, and the next
     option is not started."""
-    import subprocess
-    import sys
-
-    import pytest
-
     rank = _script("c1-mixing", "rank")
     said = tmp_path / "child-was-interrupted"
     child = [sys.executable, "-c", "import signal, sys, time\n"

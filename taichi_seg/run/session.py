@@ -33,7 +33,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .. import runtime, signals
+from .. import checks, runtime, signals
 from ..errors import ConfigError, SimulationError, TaichiSegError
 from ..params import Params, params_from_dict
 from ..runfolder import (ANATOMY, CHECKPOINTS, IDENTITY, MANIFEST, SNAPSHOTS, TIMESERIES, RunFolder, git_revision,
@@ -283,10 +283,7 @@ def run_scenario(scenario: str | Path, *, seconds: float | None = None, replicas
 
 
 def _check_run_options(checkpoint_every, threads) -> None:
-    if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, (int, float)) \
-            or not (checkpoint_every >= 0) or not math.isfinite(checkpoint_every):
-        raise ConfigError(f"checkpoint_every must be a non-negative number of seconds (got {checkpoint_every!r})",
-                          argument="checkpoint_every")
+    checks.non_negative_seconds(checkpoint_every, "checkpoint_every")
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
         raise ConfigError(f"threads must be a positive integer (got {threads!r})", argument="threads")
 

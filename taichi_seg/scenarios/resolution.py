@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from .. import limits
+from .. import checks, limits
 from ..errors import ConfigError
 from ..params import Params, load_params
 from .schema import Group, Scenario, load_scenario
@@ -235,10 +235,7 @@ def _base_groups(sc: Scenario, groups: Sequence | None, n_smooth: int | None,
 
 
 def _interval_seconds(value, default, name: str) -> float:
-    value = default if value is None else value
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0 or not math.isfinite(value):
-        raise ConfigError(f"{name} must be a non-negative number of seconds (got {value!r})", argument=name)
-    return float(value)
+    return checks.non_negative_seconds(default if value is None else value, name)
 
 
 def _run_params(config: str, all_overrides: Mapping[str, Any], overrides: Mapping[str, Any]) -> Params:

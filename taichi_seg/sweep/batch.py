@@ -124,12 +124,10 @@ class BatchCheckpoint(Writer):
     def save(self, sim) -> None:
         """Write the checkpoint; if it cannot be written (a full disk), say so once and let the
         batch run on without checkpoints rather than lose it."""
-        from .. import signals
         from ..errors import TaichiSegError
-        from ..runfolder import atomic_savez, git_revision
 
         try:
-            self._save(sim, signals, atomic_savez, git_revision)
+            self._save(sim)
         except (TaichiSegError, OSError) as exc:
             print(f"sweep: {exc}; this batch runs on without checkpoints", file=sys.stderr, flush=True)
             self.every = 0.0
@@ -137,7 +135,10 @@ class BatchCheckpoint(Writer):
         self.last = _time.perf_counter()
         self._progress(sim)
 
-    def _save(self, sim, signals, atomic_savez, git_revision) -> None:
+    def _save(self, sim) -> None:
+        from .. import signals
+        from ..runfolder import atomic_savez, git_revision
+
         with signals.deferred():  # a signal now is acted on once the checkpoint is on disk
             arrays = {f"state.{k}": np.asarray(v) for k, v in sim.get_state().items()}
             arrays.update({"counts.times": np.asarray(self.counts.times, float),

@@ -47,6 +47,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from .. import checks
 from ..analysis.escape import PAPER, escape_curve
 from ..errors import ConfigError, TaichiSegError
 from ..runfolder import atomic_write_text, write_json
@@ -287,12 +288,11 @@ def calibrate(scenario: str = "c2", out: str | Path = "recordings/calibrate-c2",
         raise ConfigError("points must be at least 2 (one per stage)", argument="points")
     if target not in TARGETS:
         raise ConfigError(f"target must be one of {', '.join(TARGETS)} (got {target!r})", argument="target")
-    for name, value in (("seeds", seeds), ("coarse_seeds", coarse_seeds)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ConfigError(f"{name} must be an integer >= 1 (got {value!r})", argument=name)
+    checks.count(seeds, "seeds")
+    checks.count(coarse_seeds, "coarse_seeds")
     for name, value in (("seconds", seconds), ("coarse_seconds", coarse_seconds)):
-        if value is not None and not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ConfigError(f"{name} must be a finite number > 0 (got {value!r})", argument=name)
+        if value is not None:
+            checks.positive_number(value, name)
     prefix = "" if seed == 0 else f"seed{seed}-"  # seed 0 keeps the original layout
     stages = _Stages.of(points, coarse_fraction, refine, seconds, seeds, coarse_seconds, coarse_seeds)
     if "numerics.dt" not in fixed:

@@ -98,15 +98,12 @@ class Plan:
 
 def plan_sweep(spec: SweepSpec) -> Plan:
     """Resolve and validate every point before anything runs (bad keys fail here)."""
-    from .. import limits, runtime
+    from .. import checks, limits, runtime
     from ..scenarios import resolve
 
     if spec.seeds < 1:
         raise ConfigError(f"seeds must be >= 1 (got {spec.seeds})", argument="seeds")
-    if not (isinstance(spec.checkpoint_every, (int, float)) and math.isfinite(spec.checkpoint_every)
-            and spec.checkpoint_every >= 0):
-        raise ConfigError(f"checkpoint_every must be a finite number >= 0 (got {spec.checkpoint_every!r})",
-                          argument="checkpoint_every")
+    checks.non_negative_seconds(spec.checkpoint_every, "checkpoint_every")
     runtime.check_arch(spec.arch)  # "tpu", or CUDA without a GPU: one line before any folder
     n_grid = math.prod(len(a.values) for a in spec.axes) if spec.axes else 1
     if not spec.force and n_grid + len(spec.points) > limits.MAX_SWEEP_POINTS:

@@ -69,7 +69,7 @@ def lone_sphere_thresholds(scenario: str = "c2", gammas: Sequence[float] = tuple
         ConfigError: before anything is built, for an argument out of range (the message starts
             with its name) or a run past the limits of :mod:`taichi_seg.limits`.
     """
-    from .. import limits
+    from .. import checks, limits
     from ..run.driver import Driver
     from ..run.schedule import Schedule
     from ..scenarios import resolve
@@ -79,11 +79,9 @@ def lone_sphere_thresholds(scenario: str = "c2", gammas: Sequence[float] = tuple
     gammas = list(gammas)
     _check_gammas(gammas, ",".join(map(str, gammas)))
     gammas = [float(g) for g in gammas]
-    for name, value, low in (("seconds", seconds, "> 0"), ("check_every", check_every, "> 0")):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
-            raise ConfigError(f"{name} must be a finite number {low} (got {value!r})", argument=name)
-    if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
-        raise ConfigError(f"starts must be an integer >= 1 (got {starts!r})", argument="starts")
+    checks.positive_number(seconds, "seconds")
+    checks.positive_number(check_every, "check_every")
+    checks.count(starts, "starts")
     base = resolve(scenario, replicas=1, overrides=dict(overrides or {})).params()
     base = base.with_overrides({"numerics.dt": float(base.dt)})
     omega = base.drive.omega
