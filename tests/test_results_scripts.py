@@ -92,3 +92,39 @@ def test_rank_stopped_with_ctrl_c_lets_the_run_checkpoint_logs_it_and_starts_no_
     assert stop.value.code == 130 and said.exists()  # the run was told, and went
     log = [json.loads(line) for line in (tmp_path / "out" / "runs.log").read_text().splitlines()]
     assert [(e["option"], e["rc"]) for e in log] == [("vf", 130)]  # logged; tilt-x never started
+
+
+def test_rank_runs_the_base_seed_check_at_seeds_2_and_3_and_the_options_at_0_and_1(tmp_path, monkeypatch):
+    """docs/results/c1-mixing/rank.py (issue 20): the base's seed-spread row (``base-s2``) is the
+    ideal plate with no override at seeds 2 and 3; an option keeps the base's seeds 0 and 1."""
+    rank = _script("c1-mixing", "rank")
+    launched, real_popen = [], subprocess.Popen
+
+    def popen(cmd, **kw):  # a child that exits at once, as a completed run would
+        launched.append(cmd)
+        return real_popen([sys.executable, "-c", "pass"])
+
+    monkeypatch.setattr(rank.subprocess, "Popen", popen)
+    monkeypatch.setattr(rank.time, "sleep", lambda s: None)
+    rank.main(["run", "--out", str(tmp_path / "out"), "--only", "base-s2,vf"])
+    (base, vf) = launched
+    assert base[base.index("--seed") + 1] == "2" and base[base.index("--replicas") + 1] == "2"
+    assert "--set" not in base
+    assert vf[vf.index("--seed") + 1] == "0" and "contact.vertical_friction=true" in vf
+
+
+def test_rank_pools_two_seed_pairs_into_the_four_seed_mean_and_se():
+    """docs/results/c1-mixing/rank.py (issue 20): the 4-seed base row is the mean and standard error
+    of the four seeds' values, from the two 2-seed rows alone."""
+    rank = _script("c1-mixing", "rank")
+    import numpy as np
+
+    x, y = np.array([0.9, 0.5]), np.array([0.7, 0.4])
+    se = lambda v: v.std(ddof=1) / np.sqrt(len(v))  # noqa: E731
+    a = {"msd_rate_120_360": (x.mean(), se(x)), "mixing_at": {"360": 0.2}, "reached": 960.0, "folder": "base"}
+    b = {"msd_rate_120_360": (y.mean(), se(y)), "mixing_at": {"360": 0.1}, "reached": 360.0}
+    got = rank.pooled(a, b)
+    xy = np.concatenate([x, y])
+    assert got["msd_rate_120_360"] == pytest.approx((xy.mean(), se(xy)), rel=1e-12)
+    assert got["mixing_at"] == {"360": pytest.approx(0.15)} and got["reached"] == 360.0
+    assert "folder" not in got

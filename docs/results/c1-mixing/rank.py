@@ -58,7 +58,10 @@ OPTIONS = {
     "ew0.5": ("c1", ["contact.wall_restitution=0.5"], "softer, lossier side walls (e_w = 0.5; MODEL.md 5)"),
     "nuw0.3": ("c1", ["contact.wall_friction=0.3"], "rougher side walls (nu_w = 0.3 against mu_k = 0.10-0.12)"),
     "nuk0.5": ("c1", ["contact.sphere_friction=0.5"], "sphere-sphere friction nu_k = 0.5, the top of MODEL.md 4.2's range"),
+    "base-s2": ("c1", [], "no option: the ideal plate at seeds 2 and 3, to measure the base's own seed spread"),
 }
+#: the first seed of an option's two replicas (0 unless named here)
+FIRST_SEED = {"base-s2": 2}
 #: rows that are not options run here: the base and the existing disordered start (scenario c1-disordered)
 OTHERS = {"base": "the paper's C1 on an ideal plate (the gallery's 960 s run)",
           "disordered": "a disordered start (scenario c1-disordered: random packing, same counts)"}
@@ -108,7 +111,7 @@ def cmd_run(args) -> None:
         if folder.exists():
             cmd = [_exe(), "resume", str(folder), "--quiet"]
         else:
-            cmd = [_exe(), "run", scenario, "--replicas", str(SEEDS), "--seed", "0", "--threads", "1",
+            cmd = [_exe(), "run", scenario, "--replicas", str(SEEDS), "--seed", str(FIRST_SEED.get(name, 0)), "--threads", "1",
                    "--profile", "fast", "--seconds", str(SECONDS), "--snapshot-times", SNAPSHOT_TIMES,
                    "--out", str(folder), "--quiet"]
             for s in sets:
@@ -173,6 +176,30 @@ def mixing_time(folder: Path, target: float = 0.9) -> list[dict]:
     return out
 
 
+def pooled(a: dict, b: dict, n_a: int = SEEDS, n_b: int = SEEDS) -> dict:
+    """One row over the seeds of two rows of the same physics (the base at seeds 0-1 and at 2-3):
+    every (mean, se) both rows hold becomes the mean and se over all n_a + n_b seeds, exactly
+    (sample variance from each group's se and the groups' means); the mixing index at each time
+    is the seeds' mean."""
+    out = {}
+    for key, x in a.items():
+        y = b.get(key)
+        if not (isinstance(x, (list, tuple)) and isinstance(y, (list, tuple)) and len(x) == len(y) == 2
+                and all(isinstance(v, (int, float)) for v in (*x, *y))):
+            continue
+        (ma, sa), (mb, sb) = x, y
+        if not all(math.isfinite(v) for v in (ma, sa, mb, sb)):
+            continue
+        n = n_a + n_b
+        m = (n_a * ma + n_b * mb) / n
+        ss = (n_a - 1) * n_a * sa ** 2 + (n_b - 1) * n_b * sb ** 2 + n_a * n_b / n * (ma - mb) ** 2
+        out[key] = (m, math.sqrt(ss / (n - 1) / n))
+    out["mixing_at"] = {t: (n_a * a["mixing_at"][t] + n_b * b["mixing_at"][t]) / (n_a + n_b)
+                        for t in a.get("mixing_at", {}) if t in b.get("mixing_at", {})}
+    out["reached"] = min(a["reached"], b["reached"])
+    return out
+
+
 def _fmt(ms, digits=2) -> str:
     """mean ± se (summarize's format), "–" where the value is missing."""
     return fmt_mean_se(ms if ms is not None else (math.nan, math.nan), digits)
@@ -195,6 +222,10 @@ def cmd_table(args) -> None:
         v["overrides"] = OPTIONS.get(name, (None, [], ""))[1]
         v["what"] = OPTIONS[name][2] if name in OPTIONS else OTHERS.get(name, "")
         rows[name] = {k: x for k, x in v.items() if not k.endswith("_series")} | {"mixing_series": v["mixing_series"]}
+    if "base-s2" in rows:  # the ideal plate over 4 seeds, as far as both halves reach
+        rows["base-4seeds"] = pooled(rows["base"], rows["base-s2"]) | {
+            "wall_s": None, "status": None, "overrides": [], "mixing_series": [],
+            "what": "the base (seeds 0-1) and base-s2 (seeds 2-3) together"}
     base = rows["base"]
 
     def rel(v, key):
