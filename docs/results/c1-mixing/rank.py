@@ -238,7 +238,9 @@ def cmd_table(args) -> None:
         v["rel_msd_30_120"] = rel(v, "msd_rate_30_60"), rel(v, "msd_rate_60_120")
         ok = [x for x in v["rel_msd_30_120"] if math.isfinite(x)]
         v["rank_key"] = sum(ok) / len(ok) if ok else math.nan
-    order = sorted(rows, key=lambda n: (n != "base", -(rows[n]["rank_key"] if math.isfinite(rows[n]["rank_key"]) else -9)))
+    bases = [n for n in ("base", "base-s2", "base-4seeds") if n in rows]  # first, then the options by rank
+    order = bases + sorted((n for n in rows if n not in bases),
+                           key=lambda n: -(rows[n]["rank_key"] if math.isfinite(rows[n]["rank_key"]) else -9))
     mix_time = mixing_time(folders["base"])
     (res / "summary.json").write_text(json.dumps({"rows": rows, "order": order, "windows": WINDOWS,
                                                    "snapshot_times": SNAPSHOT_TIMES, "base_mixing_time_0.9": mix_time},
@@ -246,7 +248,7 @@ def cmd_table(args) -> None:
     head = ["option", "reached [s]"]
     for a, b in WINDOWS:
         head += [f"MSD rate {a:g}-{b:g} s [d²/s]", f"mixing slope {a:g}-{b:g} s [1/s]"]
-    head += ["MSD rate vs base (30-60 / 60-120)", "KE 30-60 s [m g d]", "mixing index at 60 / 120 / 240 / 360 s", "wall [min]"]
+    head += ["bond decay time 120-360 s [s]", "MSD rate vs base (30-60 / 60-120)", "KE 30-60 s [m g d]", "mixing index at 60 / 120 / 240 / 360 s", "wall [min]"]
     lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for n in order:
         v = rows[n]
@@ -254,6 +256,7 @@ def cmd_table(args) -> None:
         for a, b in WINDOWS:
             key = f"{int(a)}_{int(b)}"
             cells += [_fmt(v.get(f"msd_rate_{key}")), _fmt(v.get(f"mixing_slope_{key}"))]
+        cells.append(_fmt(v.get("bond_tau_120_360"), 3))
         r = v["rel_msd_30_120"]
         cells.append(" / ".join("–" if not math.isfinite(x) else f"{x:+.0%}" for x in r))
         cells.append(_fmt(v.get("ke_cycle"), 3))
@@ -296,7 +299,7 @@ def _figure(rows: dict, order: list, res: Path) -> None:
         ax.set_xticks(range(len(order)), order, rotation=45, ha="right")
         ax.set_ylabel(label)
         ax.legend(fontsize=7)
-    fig.suptitle("C1 (1000 + 1000, flat plate, Gamma 0.130, profile fast, seeds 0-1): rates by option", fontsize=9)
+    fig.suptitle("C1 (1000 + 1000, flat plate, Gamma 0.130, profile fast, seeds 0-1; base-s2 2-3): rates by option", fontsize=9)
     fig.tight_layout()
     fig.savefig(res / "fig_rates_by_option.png", dpi=130)
     plt.close(fig)
