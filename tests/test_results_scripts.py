@@ -128,3 +128,9 @@ def test_rank_pools_two_seed_pairs_into_the_four_seed_mean_and_se():
     assert got["msd_rate_120_360"] == pytest.approx((xy.mean(), se(xy)), rel=1e-12)
     assert got["mixing_at"] == {"360": pytest.approx(0.15)} and got["reached"] == 360.0
     assert "folder" not in got
+    z = np.array([1.1, 0.2])  # a third pair pools on to the six seeds' mean and se
+    c = {"msd_rate_120_360": (z.mean(), se(z)), "mixing_at": {"360": 0.3}, "reached": 360.0}
+    got = rank.pooled(got, c, 4, 2)
+    xyz = np.concatenate([x, y, z])
+    assert got["msd_rate_120_360"] == pytest.approx((xyz.mean(), se(xyz)), rel=1e-12)
+    assert got["mixing_at"]["360"] == pytest.approx(0.2)

@@ -59,9 +59,12 @@ OPTIONS = {
     "nuw0.3": ("c1", ["contact.wall_friction=0.3"], "rougher side walls (nu_w = 0.3 against mu_k = 0.10-0.12)"),
     "nuk0.5": ("c1", ["contact.sphere_friction=0.5"], "sphere-sphere friction nu_k = 0.5, the top of MODEL.md 4.2's range"),
     "base-s2": ("c1", [], "no option: the ideal plate at seeds 2 and 3, to measure the base's own seed spread"),
+    "base-s4": ("c1", [], "no option: the ideal plate at seeds 4 and 5"),
 }
 #: the first seed of an option's two replicas (0 unless named here)
-FIRST_SEED = {"base-s2": 2}
+FIRST_SEED = {"base-s2": 2, "base-s4": 4}
+#: the base's further seed pairs, pooled with it into one row (``base-<n>seeds``)
+BASE_SEEDS = ("base-s2", "base-s4")
 #: rows that are not options run here: the base and the existing disordered start (scenario c1-disordered)
 OTHERS = {"base": "the paper's C1 on an ideal plate (the gallery's 960 s run)",
           "disordered": "a disordered start (scenario c1-disordered: random packing, same counts)"}
@@ -177,7 +180,8 @@ def mixing_time(folder: Path, target: float = 0.9) -> list[dict]:
 
 
 def pooled(a: dict, b: dict, n_a: int = SEEDS, n_b: int = SEEDS) -> dict:
-    """One row over the seeds of two rows of the same physics (the base at seeds 0-1 and at 2-3):
+    """One row over the seeds of two rows of the same physics (the base at seeds 0-1 and at 2-3;
+    pooled again with a third pair, and so on):
     every (mean, se) both rows hold becomes the mean and se over all n_a + n_b seeds, exactly
     (sample variance from each group's se and the groups' means); the mixing index at each time
     is the seeds' mean."""
@@ -222,10 +226,14 @@ def cmd_table(args) -> None:
         v["overrides"] = OPTIONS.get(name, (None, [], ""))[1]
         v["what"] = OPTIONS[name][2] if name in OPTIONS else OTHERS.get(name, "")
         rows[name] = {k: x for k, x in v.items() if not k.endswith("_series")} | {"mixing_series": v["mixing_series"]}
-    if "base-s2" in rows:  # the ideal plate over 4 seeds, as far as both halves reach
-        rows["base-4seeds"] = pooled(rows["base"], rows["base-s2"]) | {
+    extra = [n for n in BASE_SEEDS if n in rows and rows[n]["reached"] >= SECONDS - 1.0]
+    if extra:  # the ideal plate over all its seeds (the pairs run to 360 s)
+        pool, n_pool = rows["base"], SEEDS
+        for n in extra:
+            pool, n_pool = pooled(pool, rows[n], n_pool, SEEDS), n_pool + SEEDS
+        rows[f"base-{n_pool}seeds"] = pool | {
             "wall_s": None, "status": None, "overrides": [], "mixing_series": [],
-            "what": "the base (seeds 0-1) and base-s2 (seeds 2-3) together"}
+            "what": "the base (seeds 0-1) and " + ", ".join(extra) + f" together: {n_pool} seeds"}
     base = rows["base"]
 
     def rel(v, key):
@@ -238,7 +246,7 @@ def cmd_table(args) -> None:
         v["rel_msd_30_120"] = rel(v, "msd_rate_30_60"), rel(v, "msd_rate_60_120")
         ok = [x for x in v["rel_msd_30_120"] if math.isfinite(x)]
         v["rank_key"] = sum(ok) / len(ok) if ok else math.nan
-    bases = [n for n in ("base", "base-s2", "base-4seeds") if n in rows]  # first, then the options by rank
+    bases = [n for n in rows if n == "base" or n.startswith("base-")]  # first, then the options by rank
     order = bases + sorted((n for n in rows if n not in bases),
                            key=lambda n: -(rows[n]["rank_key"] if math.isfinite(rows[n]["rank_key"]) else -9))
     mix_time = mixing_time(folders["base"])
@@ -299,7 +307,7 @@ def _figure(rows: dict, order: list, res: Path) -> None:
         ax.set_xticks(range(len(order)), order, rotation=45, ha="right")
         ax.set_ylabel(label)
         ax.legend(fontsize=7)
-    fig.suptitle("C1 (1000 + 1000, flat plate, Gamma 0.130, profile fast, seeds 0-1; base-s2 2-3): rates by option", fontsize=9)
+    fig.suptitle("C1 (1000 + 1000, flat plate, Gamma 0.130, profile fast, seeds 0-1; base-s2, -s4: 2-3, 4-5): rates by option", fontsize=9)
     fig.tight_layout()
     fig.savefig(res / "fig_rates_by_option.png", dpi=130)
     plt.close(fig)
