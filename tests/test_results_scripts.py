@@ -8,6 +8,7 @@ docs/results/c1-mixing/rank.py (issue 20): a Ctrl-C stops it cleanly, the run ch
 
 import importlib.util
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -134,3 +135,13 @@ def test_rank_pools_two_seed_pairs_into_the_four_seed_mean_and_se():
     xyz = np.concatenate([x, y, z])
     assert got["msd_rate_120_360"] == pytest.approx((xyz.mean(), se(xyz)), rel=1e-12)
     assert got["mixing_at"]["360"] == pytest.approx(0.2)
+
+
+def test_mean_and_se_are_written_as_numbers_a_reader_can_take_in():
+    """benchmarks/convergence/summarize.py's mean ± se (every table of the C1 studies): one
+    significant figure of the se, a se of 10 or more as a whole number (not 1e+01), none if unknown."""
+    rank = _script("c1-mixing", "rank")
+    fmt = rank.fmt_mean_se
+    assert fmt((155.66, 11.2)) == "156 ± 11" and fmt((144.0, 2.1)) == "144 ± 2"
+    assert fmt((0.00051, 0.00021)) == "0.00051 ± 0.0002" and fmt((0.5, math.nan)) == "0.5"
+    assert fmt((math.nan, math.nan)) == "–"

@@ -198,7 +198,9 @@ def _fmt(ms, digits=3) -> str:
     m, s = ms
     if not math.isfinite(m):
         return "–"
-    return f"{m:.{digits}g} ± {s:.1g}" if math.isfinite(s) else f"{m:.{digits}g}"
+    if not math.isfinite(s):
+        return f"{m:.{digits}g}"
+    return f"{m:.{digits}g} ± {s:.0f}" if s >= 9.5 else f"{m:.{digits}g} ± {s:.1g}"  # 11, not 1e+01
 
 
 def summarize(out: Path, results: Path, extend: dict | None = None, partial: bool = False) -> None:
