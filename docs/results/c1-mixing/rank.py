@@ -301,9 +301,13 @@ def _figure(rows: dict, order: list, res: Path) -> None:
                     ys.append(v[0])
                     es.append(v[1] if math.isfinite(v[1]) else 0.0)
             ax.errorbar(xs, ys, yerr=es, fmt="o", ms=4, capsize=2, label=f"{a:g}-{b:g} s")
-        base = rows["base"].get(f"{key}_30_60")
-        if base:
-            ax.axhline(base[0], color="0.6", lw=0.8, ls="--")
+        pooled_base = [n for n in order if n.startswith("base-") and n.endswith("seeds")]
+        ref = pooled_base[0] if pooled_base else "base"  # the ideal plate over all its seeds: 120-360 s
+        band = rows[ref].get(f"{key}_120_360")
+        if band and math.isfinite(band[0]):
+            lo, hi = band[0] - (band[1] if math.isfinite(band[1]) else 0.0), band[0] + (band[1] if math.isfinite(band[1]) else 0.0)
+            ax.axhspan(lo, hi, color="C3", alpha=0.12, lw=0)
+            ax.axhline(band[0], color="C3", lw=0.8, ls="--", label=f"{ref} 120-360 s ± se")
         ax.set_xticks(range(len(order)), order, rotation=45, ha="right")
         ax.set_ylabel(label)
         ax.legend(fontsize=7)
