@@ -145,3 +145,22 @@ def test_mean_and_se_are_written_as_numbers_a_reader_can_take_in():
     assert fmt((155.66, 11.2)) == "156 ± 11" and fmt((144.0, 2.1)) == "144 ± 2"
     assert fmt((0.00051, 0.00021)) == "0.00051 ± 0.0002" and fmt((0.5, math.nan)) == "0.5"
     assert fmt((math.nan, math.nan)) == "–"
+
+
+def test_rank_gives_each_seed_of_the_ideal_plate_its_own_row_and_time_to_mix():
+    """docs/results/c1-mixing/rank.py (issue 20 item 4b): each seed of the base pairs gets its
+    mixing index at 240 / 360 s and when a line through its mixing index reaches 0.9; a pair run
+    past 360 s also gets the line through all of it; a pair not yet at 360 s is left out."""
+    rank = _script("c1-mixing", "rank")
+    t = [0.0, 30.0, 60.0, 120.0, 240.0, 360.0, 600.0, 960.0]
+    fast = [0.1 + 0.001 * x for x in t]                         # reaches 0.9 at 800 s
+    bent = [0.0 if x < 360 else 0.002 * (x - 360) for x in t]  # flat to 360 s, then rising
+    rows = {"base": {"reached": 960.0, "times": t, "mixing_by_replica": [fast, bent]},
+            "base-s2": {"reached": 360.0, "times": t[:6], "mixing_by_replica": [fast[:6], fast[:6]]},
+            "base-s4": {"reached": 240.0, "times": t[:5], "mixing_by_replica": [fast[:5], fast[:5]]}}
+    got = rank.seed_rows(rows)
+    assert [(e["row"], e["seed"]) for e in got] == [("base", 0), ("base", 1), ("base-s2", 2), ("base-s2", 3)]
+    assert got[0]["line_120_360_min"] == pytest.approx(800 / 60) and got[0]["mixing_360"] == pytest.approx(0.46)
+    assert got[0]["line_120_end_min"] == pytest.approx(800 / 60) and got[0]["mixing_end"] == pytest.approx(1.06)
+    assert got[1]["line_120_360_min"] == math.inf and math.isfinite(got[1]["line_120_end_min"])
+    assert "line_120_end_min" not in got[2]

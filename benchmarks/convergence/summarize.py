@@ -148,6 +148,7 @@ def c1_point(folder: Path, windows=C1_RATE_WINDOWS) -> dict:
         out[f"{k}_series"] = np.nanmean(v, axis=0).tolist()
     i60 = int(np.argmin(np.abs(times - C1_WINDOW[1])))  # the window's end, wherever the run stops
     out["mixing_end"] = _mean_se(series["mixing"][:, i60])
+    out["mixing_by_replica"] = series["mixing"].tolist()  # (R, T): each seed's mixing index at each snapshot
     # cycle-averaged books from timeseries.csv (a row a second, every drive phase over 30-60 s):
     # kinetic energy per sphere, drive power per sphere, and the share of it each channel takes
     t, ts = run.time, run.series

@@ -204,6 +204,37 @@ def pooled(a: dict, b: dict, n_a: int = SEEDS, n_b: int = SEEDS) -> dict:
     return out
 
 
+def line_to(times, mixing, target: float = 0.9, start: float = 120.0, until: float = math.inf) -> float:
+    """When a straight line through one seed's mixing index over [start, until] reaches ``target``
+    [min] (inf if it does not rise)."""
+    import numpy as np
+
+    t, y = np.asarray(times, float), np.asarray(mixing, float)
+    sel = (t >= start - 1e-6) & (t <= until + 1e-6)
+    slope, icpt = np.polyfit(t[sel], y[sel], 1)
+    return float((target - icpt) / slope / 60) if slope > 0 else math.inf
+
+
+def seed_rows(rows: dict) -> list[dict]:
+    """The ideal plate seed by seed (base, base-s2, base-s4): the mixing index at 240 and 360 s,
+    and when the line through 120-360 s reaches 0.9 [min]; for a seed run further (the base's
+    960 s), the line through all of it from 120 s as well."""
+    out = []
+    for name in ("base", *BASE_SEEDS):
+        v = rows.get(name)
+        if not v or v["reached"] < SECONDS - 1.0:
+            continue
+        t = v["times"]
+        near = {tt: min(range(len(t)), key=lambda i: abs(t[i] - tt)) for tt in (240.0, 360.0, t[-1])}
+        for r, y in enumerate(v["mixing_by_replica"]):
+            e = {"row": name, "seed": FIRST_SEED.get(name, 0) + r, "mixing_240": y[near[240.0]],
+                 "mixing_360": y[near[360.0]], "line_120_360_min": line_to(t, y, until=SECONDS)}
+            if t[-1] > SECONDS + 1.0:
+                e |= {"t_end": t[-1], "mixing_end": y[-1], "line_120_end_min": line_to(t, y)}
+            out.append(e)
+    return out
+
+
 def _fmt(ms, digits=2) -> str:
     """mean ± se (summarize's format), "–" where the value is missing."""
     return fmt_mean_se(ms if ms is not None else (math.nan, math.nan), digits)
@@ -250,8 +281,10 @@ def cmd_table(args) -> None:
     order = bases + sorted((n for n in rows if n not in bases),
                            key=lambda n: -(rows[n]["rank_key"] if math.isfinite(rows[n]["rank_key"]) else -9))
     mix_time = mixing_time(folders["base"])
+    seeds = seed_rows(rows)
     (res / "summary.json").write_text(json.dumps({"rows": rows, "order": order, "windows": WINDOWS,
-                                                   "snapshot_times": SNAPSHOT_TIMES, "base_mixing_time_0.9": mix_time},
+                                                   "snapshot_times": SNAPSHOT_TIMES, "base_mixing_time_0.9": mix_time,
+                                                   "ideal_plate_by_seed": seeds},
                                                   indent=1, default=float) + "\n")
     head = ["option", "reached [s]"]
     for a, b in WINDOWS:
@@ -277,6 +310,20 @@ def cmd_table(args) -> None:
     for e in mix_time:
         lines.append(f"| {e['replica']} | {e['at_end']:.3f} at {e['t_end_min']:.0f} min | {e['linear_fit_min']:.0f} min | "
                      f"{e['last_300s_slope']:.2g} | {e['last_slope_min']:.0f} min |")
+    longer = [e for e in seeds if "t_end" in e]
+    guide = "" if not longer else (
+        "; the line's time from 360 s of data is a rough guide: for seeds "
+        + " and ".join(str(e["seed"]) for e in longer) + " it gives "
+        + " and ".join(f"{e['line_120_360_min']:.0f}" for e in longer) + " min where their "
+        + f"{longer[0]['t_end']:.0f} s give " + " and ".join(f"{e['line_120_end_min']:.0f}" for e in longer))
+    lines += ["", f"The ideal plate seed by seed (`seed_rows`{guide}):", "",
+              "| row | seed | mixing index at 240 / 360 s | line through 120-360 s reaches 0.9 at | "
+              "mixing index at the end | line through 120 s-end reaches 0.9 at |", "|---|---|---|---|---|---|"]
+    for e in seeds:
+        end = (f"{e['mixing_end']:.3f} at {e['t_end'] / 60:.0f} min", f"{e['line_120_end_min']:.0f} min") \
+            if "t_end" in e else ("–", "–")
+        lines.append(f"| {e['row']} | {e['seed']} | {e['mixing_240']:.3f} / {e['mixing_360']:.3f} | "
+                     f"{e['line_120_360_min']:.0f} min | {end[0]} | {end[1]} |")
     (res / "table.md").write_text("\n".join(lines) + "\n")
     _figure(rows, order, res)
     print("\n".join(lines))
