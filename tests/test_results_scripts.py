@@ -155,7 +155,7 @@ def test_rank_gives_each_seed_of_the_ideal_plate_its_own_row_and_time_to_mix():
     t = [0.0, 30.0, 60.0, 120.0, 240.0, 360.0, 600.0, 960.0]
     fast = [0.1 + 0.001 * x for x in t]                         # reaches 0.9 at 800 s
     bent = [0.0 if x < 360 else 0.002 * (x - 360) for x in t]  # flat to 360 s, then rising
-    rows = {"base": {"reached": 960.0, "times": t, "mixing_by_replica": [fast, bent]},
+    rows = {"base": {"reached": 960.0, "times": t, "mixing_by_replica": [fast, bent], "seeds": [0, 1]},
             "base-s2": {"reached": 360.0, "times": t[:6], "mixing_by_replica": [fast[:6], fast[:6]]},
             "base-s4": {"reached": 240.0, "times": t[:5], "mixing_by_replica": [fast[:5], fast[:5]]}}
     got = rank.seed_rows(rows)

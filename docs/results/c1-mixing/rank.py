@@ -155,6 +155,7 @@ def option_row(folder: Path) -> dict:
     near = {tt: min(range(len(t)), key=lambda i: abs(t[i] - tt)) for tt in TIMES}
     v["mixing_at"] = {f"{tt:g}": v["mixing_series"][i] for tt, i in near.items() if abs(t[i] - tt) < 1.0}
     v["reached"] = max(t)
+    v["seeds"] = _manifest(folder).get("seeds")  # replica r's seed, as the run recorded it
     return v
 
 
@@ -225,9 +226,10 @@ def seed_rows(rows: dict) -> list[dict]:
         if not v or v["reached"] < SECONDS - 1.0:
             continue
         t = v["times"]
-        near = {tt: min(range(len(t)), key=lambda i: abs(t[i] - tt)) for tt in (240.0, 360.0, t[-1])}
+        near = {tt: min(range(len(t)), key=lambda i: abs(t[i] - tt)) for tt in (240.0, 360.0)}
+        seeds = v.get("seeds") or [FIRST_SEED.get(name, 0) + r for r in range(len(v["mixing_by_replica"]))]
         for r, y in enumerate(v["mixing_by_replica"]):
-            e = {"row": name, "seed": FIRST_SEED.get(name, 0) + r, "mixing_240": y[near[240.0]],
+            e = {"row": name, "seed": seeds[r], "mixing_240": y[near[240.0]],
                  "mixing_360": y[near[360.0]], "line_120_360_min": line_to(t, y, until=SECONDS)}
             if t[-1] > SECONDS + 1.0:
                 e |= {"t_end": t[-1], "mixing_end": y[-1], "line_120_end_min": line_to(t, y)}
@@ -315,7 +317,7 @@ def cmd_table(args) -> None:
         "; the line's time from 360 s of data is a rough guide: for seeds "
         + " and ".join(str(e["seed"]) for e in longer) + " it gives "
         + " and ".join(f"{e['line_120_360_min']:.0f}" for e in longer) + " min where their "
-        + f"{longer[0]['t_end']:.0f} s give " + " and ".join(f"{e['line_120_end_min']:.0f}" for e in longer))
+        + f"{longer[0]['t_end']:.0f} s give " + " and ".join(f"{e['line_120_end_min']:.0f}" for e in longer) + " min")
     lines += ["", f"The ideal plate seed by seed (`seed_rows`{guide}):", "",
               "| row | seed | mixing index at 240 / 360 s | line through 120-360 s reaches 0.9 at | "
               "mixing index at the end | line through 120 s-end reaches 0.9 at |", "|---|---|---|---|---|---|"]
