@@ -60,9 +60,11 @@ OPTIONS = {
     "nuk0.5": ("c1", ["contact.sphere_friction=0.5"], "sphere-sphere friction nu_k = 0.5, the top of MODEL.md 4.2's range"),
     "base-s2": ("c1", [], "no option: the ideal plate at seeds 2 and 3, to measure the base's own seed spread"),
     "base-s4": ("c1", [], "no option: the ideal plate at seeds 4 and 5"),
+    "nuk0.5-s2": ("c1", ["contact.sphere_friction=0.5"], "nu_k = 0.5 at seeds 2 and 3 (its seeds 0-1 mix above five of the base's six seeds)"),
+    "nuk0.5-s4": ("c1", ["contact.sphere_friction=0.5"], "nu_k = 0.5 at seeds 4 and 5"),
 }
 #: the first seed of an option's two replicas (0 unless named here)
-FIRST_SEED = {"base-s2": 2, "base-s4": 4}
+FIRST_SEED = {"base-s2": 2, "base-s4": 4, "nuk0.5-s2": 2, "nuk0.5-s4": 4}
 #: the base's further seed pairs, pooled with it into one row (``base-<n>seeds``)
 BASE_SEEDS = ("base-s2", "base-s4")
 #: rows that are not options run here: the base and the existing disordered start (scenario c1-disordered)
