@@ -164,3 +164,16 @@ def test_rank_gives_each_seed_of_the_ideal_plate_its_own_row_and_time_to_mix():
     assert got[0]["line_120_end_min"] == pytest.approx(800 / 60) and got[0]["mixing_end"] == pytest.approx(1.06)
     assert got[1]["line_120_360_min"] == math.inf and math.isfinite(got[1]["line_120_end_min"])
     assert "line_120_end_min" not in got[2]
+
+
+def test_rank_reads_each_seed_of_a_row_at_360_s():
+    """docs/results/c1-mixing/rank.py (issue 20): a row's per-seed mixing index at 360 s and its
+    slope over 120-360 s, only once the row has reached 360 s."""
+    rank = _script("c1-mixing", "rank")
+    t = [0.0, 60.0, 120.0, 240.0, 360.0]
+    v = {"reached": 360.0, "times": t, "seeds": [4, 5],
+         "mixing_by_replica": [[0, 0, 0.1, 0.2, 0.34], [0, 0, 0.05, 0.1, 0.11]]}
+    e = rank.by_seed(v)
+    assert e["seeds"] == [4, 5] and e["mixing_360"] == [0.34, 0.11]
+    assert e["slope_120_360"] == pytest.approx([0.001, 0.00025])
+    assert rank.by_seed(v | {"reached": 240.0}) is None and rank.by_seed({"reached": 360.0}) is None

@@ -239,6 +239,18 @@ def seed_rows(rows: dict) -> list[dict]:
     return out
 
 
+def by_seed(v: dict) -> dict | None:
+    """One row's seeds, each seed's mixing index at 360 s and its slope over 120-360 s [1/s]
+    (None for a row without per-seed series or not yet at 360 s)."""
+    if "mixing_by_replica" not in v or not v["mixing_by_replica"] or v["reached"] < SECONDS - 1.0:
+        return None
+    t = v["times"]
+    i, j = (min(range(len(t)), key=lambda k: abs(t[k] - tt)) for tt in (SECONDS, 120.0))
+    ys = v["mixing_by_replica"]
+    seeds = v.get("seeds") or list(range(len(ys)))
+    return {"seeds": seeds, "mixing_360": [y[i] for y in ys], "slope_120_360": [(y[i] - y[j]) / (t[i] - t[j]) for y in ys]}
+
+
 def _fmt(ms, digits=2) -> str:
     """mean ± se (summarize's format), "–" where the value is missing."""
     return fmt_mean_se(ms if ms is not None else (math.nan, math.nan), digits)
@@ -328,6 +340,13 @@ def cmd_table(args) -> None:
             if "t_end" in e else ("–", "–")
         lines.append(f"| {e['row']} | {e['seed']} | {e['mixing_240']:.3f} / {e['mixing_360']:.3f} | "
                      f"{e['line_120_360_min']:.0f} min | {end[0]} | {end[1]} |")
+    lines += ["", "Every row run to 360 s, seed by seed (`by_seed`): the mixing index at 360 s and its slope over 120-360 s.", "",
+              "| row | seeds | mixing index at 360 s | mixing slope 120-360 s [1e-4/s] |", "|---|---|---|---|"]
+    for n in order:
+        e = by_seed(rows[n])
+        if e:
+            lines.append(f"| {n} | {', '.join(map(str, e['seeds']))} | {' / '.join(f'{x:.3f}' for x in e['mixing_360'])} | "
+                         f"{' / '.join(f'{1e4 * x:.1f}' for x in e['slope_120_360'])} |")
     (res / "table.md").write_text("\n".join(lines) + "\n")
     _figure(rows, order, res)
     print("\n".join(lines))
