@@ -148,13 +148,23 @@ def _walls(out: Path) -> dict:
     return walls
 
 
+def _nearest(times, t: float) -> int:
+    """The index of the snapshot nearest ``t``."""
+    return min(range(len(times)), key=lambda i: abs(times[i] - t))
+
+
+def _seeds(v: dict, name: str = "") -> list:
+    """A row's seeds: as its run recorded them, else ``FIRST_SEED`` (0) + replica."""
+    return v.get("seeds") or [FIRST_SEED.get(name, 0) + r for r in range(len(v["mixing_by_replica"]))]
+
+
 def option_row(folder: Path) -> dict:
     """Every C1 observable of one run folder (complete or stopped part-way)."""
     from summarize import c1_point
 
     v = c1_point(folder, WINDOWS)
     t = v["times"]
-    near = {tt: min(range(len(t)), key=lambda i: abs(t[i] - tt)) for tt in TIMES}
+    near = {tt: _nearest(t, tt) for tt in TIMES}
     v["mixing_at"] = {f"{tt:g}": v["mixing_series"][i] for tt, i in near.items() if abs(t[i] - tt) < 1.0}
     v["reached"] = max(t)
     v["seeds"] = _manifest(folder).get("seeds")  # replica r's seed, as the run recorded it
@@ -171,12 +181,10 @@ def mixing_time(folder: Path, target: float = 0.9) -> list[dict]:
     t, mix = np.asarray(m["times"], float), np.asarray(m["mixing_index"], float)
     out = []
     for r, y in enumerate(mix):
-        sel = t >= 120.0 - 1e-6
-        slope, icpt = np.polyfit(t[sel], y[sel], 1)
         late = t >= t[-1] - 300.0 - 1e-6
         s_late = (y[late][-1] - y[late][0]) / (t[late][-1] - t[late][0])
         out.append({"replica": r, "at_end": float(y[-1]), "t_end_min": float(t[-1] / 60),
-                    "linear_fit_min": float((target - icpt) / slope / 60) if slope > 0 else math.inf,
+                    "linear_fit_min": line_to(t, y, target),
                     "last_300s_slope": float(s_late),
                     "last_slope_min": float((t[-1] + (target - y[-1]) / s_late) / 60) if s_late > 0 else math.inf})
     return out
@@ -228,27 +236,25 @@ def seed_rows(rows: dict) -> list[dict]:
         if not v or v["reached"] < SECONDS - 1.0:
             continue
         t = v["times"]
-        near = {tt: min(range(len(t)), key=lambda i: abs(t[i] - tt)) for tt in (240.0, 360.0)}
-        seeds = v.get("seeds") or [FIRST_SEED.get(name, 0) + r for r in range(len(v["mixing_by_replica"]))]
-        for r, y in enumerate(v["mixing_by_replica"]):
-            e = {"row": name, "seed": seeds[r], "mixing_240": y[near[240.0]],
-                 "mixing_360": y[near[360.0]], "line_120_360_min": line_to(t, y, until=SECONDS)}
+        i240, i360 = _nearest(t, 240.0), _nearest(t, SECONDS)
+        for seed, y in zip(_seeds(v, name), v["mixing_by_replica"]):
+            e = {"row": name, "seed": seed, "mixing_240": y[i240],
+                 "mixing_360": y[i360], "line_120_360_min": line_to(t, y, until=SECONDS)}
             if t[-1] > SECONDS + 1.0:
                 e |= {"t_end": t[-1], "mixing_end": y[-1], "line_120_end_min": line_to(t, y)}
             out.append(e)
     return out
 
 
-def by_seed(v: dict) -> dict | None:
+def by_seed(v: dict, name: str = "") -> dict | None:
     """One row's seeds, each seed's mixing index at 360 s and its slope over 120-360 s [1/s]
     (None for a row without per-seed series or not yet at 360 s)."""
     if "mixing_by_replica" not in v or not v["mixing_by_replica"] or v["reached"] < SECONDS - 1.0:
         return None
     t = v["times"]
-    i, j = (min(range(len(t)), key=lambda k: abs(t[k] - tt)) for tt in (SECONDS, 120.0))
+    i, j = _nearest(t, SECONDS), _nearest(t, 120.0)
     ys = v["mixing_by_replica"]
-    seeds = v.get("seeds") or list(range(len(ys)))
-    return {"seeds": seeds, "mixing_360": [y[i] for y in ys], "slope_120_360": [(y[i] - y[j]) / (t[i] - t[j]) for y in ys]}
+    return {"seeds": _seeds(v, name), "mixing_360": [y[i] for y in ys], "slope_120_360": [(y[i] - y[j]) / (t[i] - t[j]) for y in ys]}
 
 
 def _fmt(ms, digits=2) -> str:
@@ -343,7 +349,7 @@ def cmd_table(args) -> None:
     lines += ["", "Every row run to 360 s, seed by seed (`by_seed`): the mixing index at 360 s and its slope over 120-360 s.", "",
               "| row | seeds | mixing index at 360 s | mixing slope 120-360 s [1e-4/s] |", "|---|---|---|---|"]
     for n in order:
-        e = by_seed(rows[n])
+        e = by_seed(rows[n], n)
         if e:
             lines.append(f"| {n} | {', '.join(map(str, e['seeds']))} | {' / '.join(f'{x:.3f}' for x in e['mixing_360'])} | "
                          f"{' / '.join(f'{1e4 * x:.1f}' for x in e['slope_120_360'])} |")
@@ -375,8 +381,8 @@ def _figure(rows: dict, order: list, res: Path) -> None:
         ref = pooled_base[0] if pooled_base else "base"  # the ideal plate over all its seeds: 120-360 s
         band = rows[ref].get(f"{key}_120_360")
         if band and math.isfinite(band[0]):
-            lo, hi = band[0] - (band[1] if math.isfinite(band[1]) else 0.0), band[0] + (band[1] if math.isfinite(band[1]) else 0.0)
-            ax.axhspan(lo, hi, color="C3", alpha=0.12, lw=0)
+            err = band[1] if math.isfinite(band[1]) else 0.0
+            ax.axhspan(band[0] - err, band[0] + err, color="C3", alpha=0.12, lw=0)
             ax.axhline(band[0], color="C3", lw=0.8, ls="--", label=f"{ref} 120-360 s ± se")
         ax.set_xticks(range(len(order)), order, rotation=45, ha="right")
         ax.set_ylabel(label)
